@@ -22,8 +22,10 @@ from pathlib import Path
 
 import pyoxigraph as ox
 
+from reasoner.catalogue import CatalogueEntry
 from reasoner.errors import OntologyError
-from reasoner.kb import SUFFIX_FORMATS
+from reasoner.kb import SUFFIX_FORMATS, KnowledgeBase, code_of
+from reasoner.qualities import Feature
 
 OWLAPI_JAR_DIR = Path(os.environ.get("FITMEASURE_JAVA_DIR", "/usr/share/java"))
 _JAVA_SOURCE = "OntologyTool.java"
@@ -159,3 +161,31 @@ def hermit(path: Path) -> ReasonerReport:
         unsat = sorted(c.iri for c in world.inconsistent_classes())
         world.close()
     return ReasonerReport(True, unsat)
+
+
+def catalogue_mismatches(kb: KnowledgeBase, entries: list[CatalogueEntry]) -> list[str]:
+    """Where the knowledge base and a catalogue disagree about classes or admissible values."""
+    problems = []
+    expected = {e.label: e for e in entries}
+    for label in sorted(set(expected) - set(kb.classes)):
+        problems.append(f"{label}: in the catalogue, not in the ontology")
+    for label in sorted(set(kb.classes) - set(expected)):
+        problems.append(f"{label}: in the ontology, not in the catalogue")
+    for label in sorted(set(expected) & set(kb.classes)):
+        entry, cls = expected[label], kb.classes[label]
+        wanted = {
+            Feature.AREA: {a.value for a in entry.areas},
+            Feature.THICKNESS: {t.value for t in entry.thicknesses},
+            Feature.FLAT: {code_of(Feature.FLAT, f) for f in entry.flats},
+            Feature.ASPECT_RATIO: {r.value for r in entry.aspect_ratios},
+        }
+        for feature, codes in wanted.items():
+            got = set(cls.admissible_codes(feature))
+            if got != codes:
+                problems.append(
+                    f"{label}: {feature.value} admits {'|'.join(sorted(got)) or 'nothing'} "
+                    f"in the ontology, {'|'.join(sorted(codes))} in the catalogue"
+                )
+        if entry.index != cls.index:
+            problems.append(f"{label}: index {cls.index} in the ontology, {entry.index} in the catalogue")
+    return problems

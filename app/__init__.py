@@ -1,0 +1,1 @@
+"""The HTTP service and the command line: composes :mod:`perception` and :mod:`reasoner`."""
