@@ -10,6 +10,15 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from ontology import KMI_ONTOLOGY
+from reasoner.pipeline import Mode, ReasonerConfig
+from reasoner.qualities import FeatureSet
+from reasoner.selection import SelectionRule
+from reasoner.validate import SoftParams
+
+# The defaults of the reasoner are defined once, on its own types.
+_CONFIG = ReasonerConfig()
+_RULE = _CONFIG.rule
+_SOFT = _CONFIG.soft
 
 
 class Settings(BaseSettings):
@@ -21,13 +30,21 @@ class Settings(BaseSettings):
     watch_ontology: bool = Field(True, description="Reload the ontology when its file changes.")
 
     # prediction selection (the paper's meta-reasoning checkpoint) and validation defaults
+    # ε suits L2 distances between L2-normalised EfficientNet-Lite0 embeddings (the rankings
+    # of shared/bench); the paper's 0.04 suited its fine-tuned K-net. `fitmeasure tune` finds
+    # the values for other matchers.
     epsilon: float = Field(
-        0.04, description="Leave a ranking alone when its top-1 score is better than this."
+        _RULE.epsilon, description="Leave a ranking alone when its top-1 score is better than this."
     )
-    min_count: int = Field(3, ge=1, description="... and its top-1 class fills >= this many of top K.")
-    top_k: int = Field(5, ge=1, description="K of the selection rule.")
-    features: str = Field("area", description="Default feature set.")
-    mode: Literal["hard", "soft"] = Field("hard", description="Default validation mode.")
+    min_count: int = Field(_RULE.min_count, ge=1, description="... and its top-1 class fills >= this many of top K.")
+    top_k: int = Field(_RULE.k, ge=1, description="K of the selection rule.")
+    features: FeatureSet = Field(_CONFIG.features, description="Default feature set.")
+    mode: Mode = Field(_CONFIG.mode, description="Default validation mode.")
+    soft_area_sigma: float = Field(_SOFT.area_sigma, gt=0, description="Soft: log-space σ of front area.")
+    soft_depth_sigma: float = Field(_SOFT.depth_sigma, gt=0, description="Soft: log-space σ of depth.")
+    soft_ratio_sigma: float = Field(_SOFT.ratio_sigma, gt=0, description="Soft: log-space σ of h/w.")
+    soft_floor: float = Field(_SOFT.floor, gt=0, le=1, description="Soft: least plausibility.")
+    soft_tau: float = Field(_SOFT.tau, ge=0, description="Soft: score units per nat of implausibility.")
 
     # limits
     max_upload_bytes: int = Field(8 * 1024 * 1024, description="Largest request body accepted.")
@@ -45,6 +62,22 @@ class Settings(BaseSettings):
     cors_origins: list[str] = Field(default_factory=list)
     store_query_url: str | None = None
     store_update_url: str | None = None
+
+
+    def reasoner_config(self) -> ReasonerConfig:
+        """The reasoner configuration these settings describe."""
+        return ReasonerConfig(
+            features=self.features,
+            mode=self.mode,
+            rule=SelectionRule(self.epsilon, self.min_count, self.top_k),
+            soft=SoftParams(
+                self.soft_area_sigma,
+                self.soft_depth_sigma,
+                self.soft_ratio_sigma,
+                self.soft_floor,
+                self.soft_tau,
+            ),
+        )
 
 
 @lru_cache

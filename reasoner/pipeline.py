@@ -28,8 +28,8 @@ class Mode(StrEnum):
 class ReasonerConfig:
     """How to validate: feature set, mode, selection rule and soft parameters."""
 
-    features: FeatureSet = FeatureSet.AREA
-    mode: Mode = Mode.HARD
+    features: FeatureSet = FeatureSet.AREA_FLAT_AR
+    mode: Mode = Mode.SOFT
     rule: SelectionRule = field(default_factory=SelectionRule)
     soft: SoftParams = field(default_factory=SoftParams)
 

@@ -25,7 +25,7 @@ class Scenario(StrEnum):
 class SelectionRule:
     """``policy`` is ``rule`` (ε, i, K), ``always`` (correct every ranking) or ``never``."""
 
-    epsilon: float = 0.04
+    epsilon: float = 0.85
     min_count: int = 3
     k: int = 5
     policy: str = "rule"

@@ -138,8 +138,8 @@ class SoftParams:
     """Uncertainty of the measurements (log-space σ), floor and weight τ of the penalty."""
 
     area_sigma: float = 0.35
-    depth_sigma: float = 0.6
-    ratio_sigma: float = 0.15
+    depth_sigma: float = 0.8
+    ratio_sigma: float = 0.2
     floor: float = 0.02
     tau: float = 0.02
 

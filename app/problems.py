@@ -1,0 +1,91 @@
+"""RFC 9457 problem details: every error of the service, translated in one place."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from reasoner.errors import (
+    FitMeasureError,
+    InputTooLarge,
+    InvalidInput,
+    OntologyError,
+    UnknownLabels,
+)
+
+log = logging.getLogger("fitmeasure")
+
+PROBLEM_JSON = "application/problem+json"
+_TYPE = "https://w3id.org/fit-to-measure/problems/"
+
+
+def problem(
+    status: int, title: str, detail: str, kind: str | None = None, **extra: Any
+) -> JSONResponse:
+    body = {
+        "type": _TYPE + (kind or title.lower().replace(" ", "-")),
+        "title": title,
+        "status": status,
+        "detail": detail,
+        **extra,
+    }
+    return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON)
+
+
+class ServiceProblem(Exception):
+    """An HTTP-level problem raised by a route (wrong media type, missing part, ...)."""
+
+    def __init__(self, status: int, title: str, detail: str, **extra: Any) -> None:
+        super().__init__(detail)
+        self.status, self.title, self.detail, self.extra = status, title, detail, extra
+
+
+def problem_for(exc: FitMeasureError) -> JSONResponse:
+    if isinstance(exc, InputTooLarge):
+        return problem(413, "Payload too large", str(exc))
+    if isinstance(exc, UnknownLabels):
+        return problem(422, "Unknown labels", str(exc), labels=exc.labels)
+    if isinstance(exc, InvalidInput):
+        return problem(422, "Invalid input", str(exc))
+    if isinstance(exc, OntologyError):
+        return problem(422, "Invalid ontology", str(exc), problems=exc.problems)
+    return problem(400, "Bad request", str(exc))
+
+
+def install(app: FastAPI) -> None:
+    """Register the handlers that turn every error into a problem document."""
+
+    @app.exception_handler(FitMeasureError)
+    async def _fm(_: Request, exc: FitMeasureError) -> JSONResponse:
+        return problem_for(exc)
+
+    @app.exception_handler(ServiceProblem)
+    async def _svc(_: Request, exc: ServiceProblem) -> JSONResponse:
+        return problem(exc.status, exc.title, exc.detail, **exc.extra)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [
+            {"loc": [str(p) for p in e.get("loc", ())], "msg": e.get("msg", "")}
+            for e in exc.errors()
+        ]
+        detail = "; ".join(f"{'.'.join(e['loc'])}: {e['msg']}" for e in errors) or "invalid request"
+        return problem(422, "Invalid request", detail, errors=errors)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        titles = {404: "Not found", 405: "Method not allowed", 413: "Payload too large"}
+        resp = problem(exc.status_code, titles.get(exc.status_code, "HTTP error"), str(exc.detail))
+        if exc.headers:
+            resp.headers.update(exc.headers)
+        return resp
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        return problem(500, "Internal error", "an unexpected error occurred; it has been logged")
