@@ -5,11 +5,12 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 HOST   ?= 127.0.0.1
 PORT   ?= 8000
+KMI    ?= ../shared/kmi
 # System packages: Open3D needs libusb and libgomp; the OWL 2 DL profile check uses
 # the OWL API (the library Protégé is built on) and HermiT needs a Java runtime.
 APT_PACKAGES := libusb-1.0-0 libgomp1 libowlapi-java default-jre-headless
 
-.PHONY: serve test lint check-ontology system-deps venv clean bench conformance
+.PHONY: serve test lint check-ontology ontology system-deps venv clean bench conformance
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
@@ -37,8 +38,13 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check app reasoner perception tests benchmarks
 	$(BIN)/mypy
 
+# Regenerate the bundled ontology from the authors' catalogue (then edit it in Protégé).
+ontology: $(STAMP)
+	$(BIN)/fitmeasure ontology build $(KMI)/KMi_obj_catalogue.json --csv $(KMI)/KMi_obj_catalogue_manual.csv \
+	  --index $(KMI)/class_to_index.json -o ontology/kmi-size.ttl
+
 check-ontology: $(STAMP)
-	$(BIN)/fitmeasure ontology check ontology/kmi-size.ttl --catalogue ../shared/kmi/KMi_obj_catalogue.json
+	$(BIN)/fitmeasure ontology check ontology/kmi-size.ttl --catalogue $(KMI)/KMi_obj_catalogue.json
 
 test: lint check-ontology
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q

@@ -77,7 +77,9 @@ def plausible(
 
     kb = _load_kb(ontology)
     try:
-        observed = observed_codes(area=area, thickness=thickness, flat=flat, aspect_ratio=aspect_ratio)
+        observed = observed_codes(
+            area=area, thickness=thickness, flat=flat, aspect_ratio=aspect_ratio
+        )
     except FitMeasureError as exc:
         _fail(str(exc), 2)
     classes = kb.sparql_plausible(observed)
@@ -91,7 +93,9 @@ def plausible(
 def ontology_build(
     catalogue: Annotated[Path, typer.Argument(help="Catalogue JSON in the KMi form.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Turtle file to write.")],
-    csv: Annotated[Path | None, typer.Option("--csv", help="Manual CSV with measured ranges.")] = None,
+    csv: Annotated[
+        Path | None, typer.Option("--csv", help="Manual CSV with measured ranges.")
+    ] = None,
     index: Annotated[Path | None, typer.Option(help="class_to_index.json.")] = None,
     iri: Annotated[str | None, typer.Option(help="Ontology IRI (default: the KMi one).")] = None,
     prefix: Annotated[str, typer.Option(help="Prefix for the domain's classes.")] = "kmi",
@@ -126,14 +130,15 @@ def ontology_build(
 def ontology_check(
     path: Annotated[Path | None, typer.Argument(help="Ontology (default: bundled).")] = None,
     catalogue: Annotated[Path | None, typer.Option(help="Catalogue JSON to compare with.")] = None,
-    index: Annotated[Path | None, typer.Option(help="class_to_index.json for the catalogue.")] = None,
+    index: Annotated[
+        Path | None, typer.Option(help="class_to_index.json for the catalogue.")
+    ] = None,
     skip_reasoner: Annotated[bool, typer.Option(help="Skip the OWL API and HermiT.")] = False,
 ) -> None:
     """Report parse errors, OWL 2 DL violations, inconsistency and catalogue mismatches."""
+    from app.settings import get_settings
     from reasoner.catalogue import read_catalogue
     from reasoner.owlcheck import catalogue_mismatches, dl_profile, hermit
-
-    from app.settings import get_settings
 
     target = path or get_settings().ontology
     kb = _load_kb(target)

@@ -8,7 +8,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from app.schemas import DetectionIn
+from app.schemas import DetectionIn, SelectionIn
 from perception.camera import KMI_ASTRA, Intrinsics
 from perception.depth import decode_depth_png, decode_mask_png
 from perception.size import SizeEstimate, estimate_size
@@ -38,7 +38,7 @@ def config_for(spec: DetectionIn, defaults: ReasonerConfig) -> ReasonerConfig:
     rule = defaults.rule
     if spec.selection in ("always", "never"):
         rule = dataclasses.replace(rule, policy=spec.selection)
-    elif spec.selection is not None:
+    elif isinstance(spec.selection, SelectionIn):
         rule = SelectionRule(
             epsilon=spec.selection.epsilon if spec.selection.epsilon is not None else rule.epsilon,
             min_count=spec.selection.min_count or rule.min_count,

@@ -25,7 +25,9 @@ def healthz(request: Request) -> dict[str, Any]:
         "loaded_at": holder.loaded_at,
     }
     if holder.last_error:
-        body["warning"] = f"the last ontology reload failed; serving the previous one: {holder.last_error}"
+        body["warning"] = (
+            f"the last ontology reload failed; serving the previous one: {holder.last_error}"
+        )
     return body
 
 

@@ -10,8 +10,8 @@ from fastapi import APIRouter, Depends, Query, Request
 from pydantic import ValidationError
 from starlette.datastructures import UploadFile
 
-from app.detect import Limits, b64decode, run_detection
 from app.deps import current_kb
+from app.detect import Limits, b64decode, run_detection
 from app.problems import ServiceProblem, problem_for
 from app.schemas import (
     BatchIn,
@@ -88,8 +88,14 @@ def _spec_problem(exc: ValidationError) -> ServiceProblem:
         {"loc": [str(p) for p in e["loc"]], "msg": e["msg"]} for e in exc.errors(include_url=False)
     ]
     detail = "; ".join(f"{'.'.join(e['loc']) or 'body'}: {e['msg']}" for e in errors)
-    title = "Malformed JSON" if any(e["msg"].startswith("Invalid JSON") for e in errors) else "Invalid detection"
-    return ServiceProblem(422 if title == "Invalid detection" else 400, title, detail, errors=errors)
+    title = (
+        "Malformed JSON"
+        if any(str(e["msg"]).startswith("Invalid JSON") for e in errors)
+        else "Invalid detection"
+    )
+    return ServiceProblem(
+        422 if title == "Invalid detection" else 400, title, detail, errors=errors
+    )
 
 
 async def _read_part(form: Any, name: str, limit: int) -> bytes | None:
@@ -121,18 +127,28 @@ async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> dic
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype == "multipart/form-data":
         try:
-            form = await request.form(max_files=3, max_fields=3, max_part_size=settings.max_upload_bytes)
+            form = await request.form(
+                max_files=3, max_fields=3, max_part_size=settings.max_upload_bytes
+            )
         except Exception as exc:  # noqa: BLE001 - python-multipart raises several kinds
-            raise ServiceProblem(400, "Malformed multipart body", str(exc) or type(exc).__name__) from None
+            raise ServiceProblem(
+                400, "Malformed multipart body", str(exc) or type(exc).__name__
+            ) from None
         depth = await _read_part(form, "depth", settings.max_upload_bytes)
         if depth is None:
-            raise ServiceProblem(422, "Missing part", "the multipart body needs a 'depth' part (16-bit PNG)")
+            raise ServiceProblem(
+                422, "Missing part", "the multipart body needs a 'depth' part (16-bit PNG)"
+            )
         mask = await _read_part(form, "mask", settings.max_upload_bytes)
         text = form.get("detection")
         if text is None:
-            raise ServiceProblem(422, "Missing part", "the multipart body needs a 'detection' part (JSON)")
+            raise ServiceProblem(
+                422, "Missing part", "the multipart body needs a 'detection' part (JSON)"
+            )
         if isinstance(text, UploadFile):
-            text = (await text.read(settings.max_upload_bytes + 1)).decode("utf-8", errors="replace")
+            text = (await text.read(settings.max_upload_bytes + 1)).decode(
+                "utf-8", errors="replace"
+            )
         spec = _parse_spec(str(text))
     elif ctype == "application/json":
         body = await request.body()
@@ -161,7 +177,7 @@ async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> dic
         _limits(settings),
     )
     request.app.state.metrics.detection(result["corrected"])
-    return result  # type: ignore[no-any-return]
+    return result
 
 
 def _run_batch(kb: KnowledgeBase, batch: BatchIn, settings: Settings) -> dict[str, Any]:
@@ -170,10 +186,14 @@ def _run_batch(kb: KnowledgeBase, batch: BatchIn, settings: Settings) -> dict[st
     for i, det in enumerate(batch.detections):
         try:
             depth = b64decode(det.depth_png_base64, "depth_png_base64")
-            mask = b64decode(det.mask_png_base64, "mask_png_base64") if det.mask_png_base64 else None
-            results.append({"index": i, "result": run_detection(kb, det, depth, mask, config, limits)})
+            mask = (
+                b64decode(det.mask_png_base64, "mask_png_base64") if det.mask_png_base64 else None
+            )
+            results.append(
+                {"index": i, "result": run_detection(kb, det, depth, mask, config, limits)}
+            )
         except FitMeasureError as exc:
-            results.append({"index": i, "problem": json.loads(problem_for(exc).body)})
+            results.append({"index": i, "problem": json.loads(bytes(problem_for(exc).body))})
     return {"results": results}
 
 
@@ -183,19 +203,26 @@ def _run_batch(kb: KnowledgeBase, batch: BatchIn, settings: Settings) -> dict[st
     response_model=BatchOut,
     responses={413: {"description": "Too many detections"}, 422: {"description": "Invalid batch"}},
 )
-async def post_batch(request: Request, batch: BatchIn, kb: KB, settings: SettingsDep) -> dict[str, Any]:
+async def post_batch(
+    request: Request, batch: BatchIn, kb: KB, settings: SettingsDep
+) -> dict[str, Any]:
     if len(batch.detections) > settings.max_batch:
         raise InputTooLarge(
-            f"the batch has {len(batch.detections)} detections, more than the limit {settings.max_batch}"
+            f"the batch has {len(batch.detections)} detections, "
+            f"more than the limit {settings.max_batch}"
         )
     out = await _in_thread(request, settings, _run_batch, kb, batch, settings)
     for item in out["results"]:
         if "result" in item:
             request.app.state.metrics.detection(item["result"]["corrected"])
-    return out  # type: ignore[no-any-return]
+    return out
 
 
-@router.get("/plausible", summary="Classes that admit the given qualitative sizes", response_model=PlausibleOut)
+@router.get(
+    "/plausible",
+    summary="Classes that admit the given qualitative sizes",
+    response_model=PlausibleOut,
+)
 def plausible(
     kb: KB,
     area: Area | None = None,

@@ -36,15 +36,25 @@ class Settings(BaseSettings):
     epsilon: float = Field(
         _RULE.epsilon, description="Leave a ranking alone when its top-1 score is better than this."
     )
-    min_count: int = Field(_RULE.min_count, ge=1, description="... and its top-1 class fills >= this many of top K.")
+    min_count: int = Field(
+        _RULE.min_count, ge=1, description="... and its top-1 class fills >= this many of top K."
+    )
     top_k: int = Field(_RULE.k, ge=1, description="K of the selection rule.")
     features: FeatureSet = Field(_CONFIG.features, description="Default feature set.")
     mode: Mode = Field(_CONFIG.mode, description="Default validation mode.")
-    soft_area_sigma: float = Field(_SOFT.area_sigma, gt=0, description="Soft: log-space σ of front area.")
-    soft_depth_sigma: float = Field(_SOFT.depth_sigma, gt=0, description="Soft: log-space σ of depth.")
-    soft_ratio_sigma: float = Field(_SOFT.ratio_sigma, gt=0, description="Soft: log-space σ of h/w.")
+    soft_area_sigma: float = Field(
+        _SOFT.area_sigma, gt=0, description="Soft: log-space σ of front area."
+    )
+    soft_depth_sigma: float = Field(
+        _SOFT.depth_sigma, gt=0, description="Soft: log-space σ of depth."
+    )
+    soft_ratio_sigma: float = Field(
+        _SOFT.ratio_sigma, gt=0, description="Soft: log-space σ of h/w."
+    )
     soft_floor: float = Field(_SOFT.floor, gt=0, le=1, description="Soft: least plausibility.")
-    soft_tau: float = Field(_SOFT.tau, ge=0, description="Soft: score units per nat of implausibility.")
+    soft_tau: float = Field(
+        _SOFT.tau, ge=0, description="Soft: score units per nat of implausibility."
+    )
 
     # limits
     max_upload_bytes: int = Field(8 * 1024 * 1024, description="Largest request body accepted.")
@@ -62,7 +72,6 @@ class Settings(BaseSettings):
     cors_origins: list[str] = Field(default_factory=list)
     store_query_url: str | None = None
     store_update_url: str | None = None
-
 
     def reasoner_config(self) -> ReasonerConfig:
         """The reasoner configuration these settings describe."""

@@ -46,7 +46,9 @@ class KBHolder:
         except FitMeasureError as exc:
             problems = getattr(exc, "problems", [])
             self.last_error = f"{exc}" + (f" ({'; '.join(problems)})" if problems else "")
-            log.warning("ontology reload failed, still serving the last good one: %s", self.last_error)
+            log.warning(
+                "ontology reload failed, still serving the last good one: %s", self.last_error
+            )
             return False
         self.replace(kb)
         log.info("ontology reloaded from %s (%d classes)", self.path, len(kb.classes))

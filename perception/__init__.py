@@ -1,1 +1,1 @@
-"""From a depth crop to the physical size of the object it shows (and, optionally, an image matcher)."""
+"""Depth crop to physical size; the optional image matcher."""

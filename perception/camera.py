@@ -35,4 +35,6 @@ class Intrinsics:
 
 
 #: The KMi robot's Orbbec Astra Pro (``shared/kmi/camera-intrinsics.txt``).
-KMI_ASTRA = Intrinsics(fx=570.342224121, fy=570.342224121, cx=314.5, cy=235.5, width=640, height=480)
+KMI_ASTRA = Intrinsics(
+    fx=570.342224121, fy=570.342224121, cx=314.5, cy=235.5, width=640, height=480
+)

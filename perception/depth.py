@@ -37,7 +37,9 @@ def _open_png(data: bytes, what: str, max_pixels: int) -> Image.Image:
     if w <= 0 or h <= 0:
         raise InvalidInput(f"the {what} has no pixels")
     if w * h > max_pixels:
-        raise InputTooLarge(f"the {what} has {w}x{h} = {w * h} pixels, more than the limit {max_pixels}")
+        raise InputTooLarge(
+            f"the {what} has {w}x{h} = {w * h} pixels, more than the limit {max_pixels}"
+        )
     return img
 
 
@@ -57,23 +59,27 @@ def decode_depth_png(data: bytes, max_pixels: int = 640 * 480) -> NDArray[np.uin
             f"the depth image must be a 16-bit single-channel PNG, got mode {img.mode!r} "
             "(8-bit or colour images carry no usable depth)"
         )
-    arr = _load(img, "depth image")
+    arr = np.asarray(_load(img, "depth image"), dtype=np.int64 if img.mode == "I" else None)
     if arr.dtype != np.uint16:
-        if arr.min() < 0 or arr.max() > 65535:
+        if int(arr.min()) < 0 or int(arr.max()) > 65535:
             raise InvalidInput("depth values must fit 16 bits")
         arr = arr.astype(np.uint16)
     return np.ascontiguousarray(arr)
 
 
-def decode_mask_png(data: bytes, shape: tuple[int, int], max_pixels: int = 640 * 480) -> NDArray[np.bool_]:
+def decode_mask_png(
+    data: bytes, shape: tuple[int, int], max_pixels: int = 640 * 480
+) -> NDArray[np.bool_]:
     """8-bit (or 1-bit) PNG bytes to a ``(H, W) bool`` mask of the depth crop's shape."""
     img = _open_png(data, "mask", max_pixels)
     if img.mode not in ("L", "1", "P"):
         raise InvalidInput(f"the mask must be an 8-bit single-channel PNG, got mode {img.mode!r}")
     arr = _load(img, "mask")
     if arr.shape != shape:
-        raise InvalidInput(f"the mask is {arr.shape[1]}x{arr.shape[0]}, the depth crop {shape[1]}x{shape[0]}")
-    return np.asarray(arr > 0)
+        raise InvalidInput(
+            f"the mask is {arr.shape[1]}x{arr.shape[0]}, the depth crop {shape[1]}x{shape[0]}"
+        )
+    return np.asarray(arr, dtype=np.uint8) > 0
 
 
 def encode_depth_png(depth: NDArray[np.uint16]) -> bytes:

@@ -37,7 +37,10 @@ def estimate_size_paper(
     k = crop.intrinsics
     o3d_k = o3d.camera.PinholeCameraIntrinsic(w, h, k.fx, k.fy, k.cx, k.cy)
     cloud = o3d.geometry.PointCloud.create_from_depth_image(
-        o3d.geometry.Image(z), o3d_k, depth_scale=1.0, depth_trunc=1e6
+        o3d.geometry.Image(z),  # type: ignore[call-overload]
+        o3d_k,
+        depth_scale=1.0,
+        depth_trunc=1e6,
     )
     total = len(cloud.points)
     cloud = cloud.uniform_down_sample(CHI)

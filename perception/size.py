@@ -23,8 +23,8 @@ for a 200x200 crop on one core.
 from __future__ import annotations
 
 import math
-from statistics import NormalDist
 from dataclasses import dataclass, field
+from statistics import NormalDist
 
 import numpy as np
 from numpy.typing import NDArray
@@ -112,7 +112,9 @@ def prepare_crop(
     if depth.dtype != np.uint16:
         raise InvalidInput(f"depth must be 16-bit (uint16), got {depth.dtype}")
     if not (math.isfinite(depth_scale) and depth_scale > 0):
-        raise InvalidInput(f"depth_scale must be a positive number of units per metre, got {depth_scale}")
+        raise InvalidInput(
+            f"depth_scale must be a positive number of units per metre, got {depth_scale}"
+        )
     if region not in ("bbox", "polygon"):
         raise InvalidInput(f"region must be 'bbox' or 'polygon', got {region!r}")
     h, w = depth.shape
@@ -122,8 +124,8 @@ def prepare_crop(
             f"the {w}x{h} crop is larger than the {intrinsics.width}x{intrinsics.height} frame"
         )
     if crop_xyxy is None:
-        x0 = int(round(intrinsics.cx - w / 2))
-        y0 = int(round(intrinsics.cy - h / 2))
+        x0 = round(intrinsics.cx - w / 2)
+        y0 = round(intrinsics.cy - h / 2)
         flags.append("crop_position_unknown")
     else:
         if len(crop_xyxy) != 4:
@@ -140,7 +142,7 @@ def prepare_crop(
             )
         if x0 == 0 or y0 == 0 or x1 == intrinsics.width or y1 == intrinsics.height:
             flags.append("touches_frame_border")
-    valid = depth > 0
+    valid = np.asarray(depth, dtype=np.uint16) > 0
     if mask is not None:
         if mask.shape != depth.shape:
             raise InvalidInput(f"the mask is {mask.shape}, the depth crop {depth.shape}")
@@ -310,6 +312,19 @@ def _deconvolve(span: float, noise: float) -> float:
     return math.sqrt(max(span**2 - (_GAUSS_SPAN * noise) ** 2, 0.0))
 
 
+def _min_area_angle(
+    s1: NDArray[np.float64], s2: NDArray[np.float64], degrees: NDArray[np.float64]
+) -> float:
+    """The angle (radians) among ``degrees`` whose rotated percentile box has least area."""
+    angles = np.radians(degrees)
+    c, s = np.cos(angles), np.sin(angles)
+    u = s1[None, :] * c[:, None] + s2[None, :] * s[:, None]
+    v = -s1[None, :] * s[:, None] + s2[None, :] * c[:, None]
+    q = np.percentile(np.stack([u, v]), [EXTENT_PCT, 100 - EXTENT_PCT], axis=2)
+    spans = q[1] - q[0]  # (2, A)
+    return float(angles[int(np.argmin(spans[0] * spans[1]))])
+
+
 def _extents(
     pts: NDArray[np.float64], up: NDArray[np.float64], sigma: float, pixel_m: float
 ) -> tuple[float, float, float]:
@@ -328,14 +343,10 @@ def _extents(
     p1, p2 = pts @ e1, pts @ e2
     step = max(1, len(pts) // ANGLE_SUBSAMPLE)
     s1, s2 = p1[::step], p2[::step]
-    angles = np.radians(np.arange(0.0, 90.0, ANGLE_STEP_DEG))
-    c, s = np.cos(angles), np.sin(angles)
-    u = s1[None, :] * c[:, None] + s2[None, :] * s[:, None]
-    v = -s1[None, :] * s[:, None] + s2[None, :] * c[:, None]
-    q = np.percentile(np.stack([u, v]), [EXTENT_PCT, 100 - EXTENT_PCT], axis=2)
-    spans = q[1] - q[0]  # (2, A)
-    best = int(np.argmin(spans[0] * spans[1]))
-    a = float(angles[best])
+    a = _min_area_angle(s1, s2, np.arange(0.0, 90.0, ANGLE_STEP_DEG))
+    # refine around the coarse optimum
+    fine = math.degrees(a) + np.arange(-ANGLE_STEP_DEG, ANGLE_STEP_DEG + 1e-9, ANGLE_STEP_DEG / 6)
+    a = _min_area_angle(s1, s2, fine)
     ca, sa = math.cos(a), math.sin(a)
     dir_u = e1 * ca + e2 * sa
     dir_v = -e1 * sa + e2 * ca
@@ -403,7 +414,7 @@ def estimate_from_crop(crop: Crop) -> SizeEstimate:
         depth_m=d2,
         width_px=w,
         height_px=h,
-        points_used=int(len(obj)),
+        points_used=len(obj),
         points_total=n_total,
         method="default",
         flags=flags,

@@ -41,29 +41,48 @@ def _as_list(value: object) -> list[object]:
     return list(value) if isinstance(value, list) else [value]
 
 
-def _parse(entry: dict[str, object], name: str, fixes: list[str]) -> tuple[
-    frozenset[Area], frozenset[Thickness], frozenset[bool], frozenset[AspectRatio]
-]:
+def _values(entry: dict[str, object], key: str) -> list[object]:
+    """The listed values of ``key``, without blanks (``""``, ``None``, ``"None"``)."""
+    return [v for v in _as_list(entry.get(key)) if v not in ("", None, "None")]
+
+
+def _parse(
+    entry: dict[str, object], name: str, fixes: list[str]
+) -> tuple[frozenset[Area], frozenset[Thickness], frozenset[bool], frozenset[AspectRatio]]:
+    thin_raw, flat_raw = _values(entry, "thinness"), _values(entry, "is_flat")
+    thickness_codes = {t.value for t in Thickness}
+    if any(isinstance(v, bool) for v in thin_raw) and any(
+        str(v) in thickness_codes for v in flat_raw
+    ):
+        fixes.append("Source thinness and is_flat were swapped; read each as the other.")
+        thin_raw, flat_raw = flat_raw, thin_raw
     try:
-        areas = set()
-        for raw in _as_list(entry["has_size"]):
-            # ARC form: "XL-thick" pairs an area bin with a thickness bin.
-            areas.add(Area(str(raw).split("-")[0]))
-        thick = frozenset(Thickness(str(v)) for v in _as_list(entry["thinness"]))
-        flats = frozenset(bool(v) for v in _as_list(entry["is_flat"]))
+        areas = {Area(str(raw).split("-")[0]) for raw in _values(entry, "has_size")}
+        thick = {Thickness(str(v)) for v in thin_raw}
+        flats = {v if isinstance(v, bool) else str(v).lower() in ("true", "1") for v in flat_raw}
         ars = set()
-        for raw in _as_list(entry["aspect_ratio"]):
+        for raw in _values(entry, "aspect_ratio"):
             value = str(raw)
             if value in AR_FIXES:
                 fixes.append(
                     f"Source aspect ratio '{value}' read as '{AR_FIXES[value]}' (a typo in the "
-                    "KMi catalogue)."
+                    "catalogue)."
                 )
                 value = AR_FIXES[value]
             ars.add(AspectRatio(value))
-    except (KeyError, ValueError) as exc:
+    except ValueError as exc:
         raise CatalogueError(f"class {name!r}: {exc}") from exc
-    return frozenset(areas), thick, flats, frozenset(ars)
+
+    def every(feature: str, values: set[object], all_values: set[object]) -> None:
+        if not values:
+            fixes.append(f"The source gives no {feature}: every value is admitted.")
+            values.update(all_values)
+
+    every("front area", areas, set(Area))  # type: ignore[arg-type]
+    every("thickness", thick, set(Thickness))  # type: ignore[arg-type]
+    every("flatness", flats, {True, False})  # type: ignore[arg-type]
+    every("aspect ratio", ars, set(AspectRatio))  # type: ignore[arg-type]
+    return frozenset(areas), frozenset(thick), frozenset(flats), frozenset(ars)
 
 
 @dataclass(frozen=True)
@@ -86,7 +105,7 @@ def _read_manual(csv_path: Path) -> dict[str, _ManualRow]:
     with csv_path.open(newline="") as fh:
         for row in csv.DictReader(fh):
             flat = row.get("flat", "").strip()
-            fixes = ()
+            fixes: tuple[str, ...] = ()
             if flat in FLAT_FIXES:
                 fixes = (
                     f"Manual catalogue flat value '{flat}' read as '{FLAT_FIXES[flat]}' "
@@ -139,9 +158,7 @@ def read_catalogue(
         dims = entry.get("dimensions")
         if isinstance(dims, list) and lo is None:
             lo = hi = tuple(sorted((float(d) for d in dims), reverse=True))
-        entries.append(
-            CatalogueEntry(label, index, areas, thick, flats, ars, lo, hi, tuple(fixes))
-        )
+        entries.append(CatalogueEntry(label, index, areas, thick, flats, ars, lo, hi, tuple(fixes)))
     if indices and set(indices) != {e.label for e in entries}:
         missing = sorted(set(indices) ^ {e.label for e in entries})
         raise CatalogueError(f"catalogue and class index disagree on: {', '.join(missing)}")

@@ -155,14 +155,14 @@ class KnowledgeBase:
 
     def sparql_plausible(self, observed: dict[Feature, str]) -> list[str]:
         """Classes that admit every observed code, answered by SPARQL (not cached)."""
-        subs = {}
+        subs: dict[ox.Variable, ox.NamedNode | ox.BlankNode | ox.Literal | ox.Triple] = {}
         for feature, code in observed.items():
             iri = self.value_iri.get((feature, code))
             if iri is None:
                 raise OntologyError(f"the ontology has no {feature.value} value {code!r}")
             subs[ox.Variable(queries.FEATURE_VARIABLE[feature])] = iri
         query = queries.plausible_query(tuple(observed))
-        found = {sol["label"].value for sol in self.store.query(query, substitutions=subs)}  # type: ignore[index,union-attr]
+        found = {sol["label"].value for sol in self.store.query(query, substitutions=subs)}  # type: ignore[union-attr]
         return [label for label in self.labels if label in found]
 
     def plausible(self, observed: dict[Feature, str]) -> list[str]:
@@ -204,7 +204,7 @@ def _read_values(store: ox.Store) -> tuple[Thresholds, dict[tuple[Feature, str],
         value_iri[(feature, code)] = sol["value"]
         lo_i, lo_e = _num(sol["minInclusive"]), _num(sol["minExclusive"])
         hi_i, hi_e = _num(sol["maxInclusive"]), _num(sol["maxExclusive"])
-        if lo_i is not None and lo_e is not None or hi_i is not None and hi_e is not None:
+        if (lo_i is not None and lo_e is not None) or (hi_i is not None and hi_e is not None):
             problems.append(f"{code}: a bin has both an inclusive and an exclusive bound")
         if feature is Feature.ASPECT_RATIO:
             if lo_i is not None:
@@ -250,7 +250,8 @@ def _read_classes(store: ox.Store) -> dict[str, KBClass]:
         label = sol["label"].value
         if label in rows and rows[label]["iri"] != sol["cls"].value:
             raise OntologyError(
-                f"two classes share the label {label!r}: {rows[label]['iri']} and {sol['cls'].value}"
+                f"two classes share the label {label!r}: "
+                f"{rows[label]['iri']} and {sol['cls'].value}"
             )
         index = sol["index"]
         rows[label] = {
@@ -263,8 +264,12 @@ def _read_classes(store: ox.Store) -> dict[str, KBClass]:
     # restriction node -> admitted codes; several restrictions on one property intersect
     per_restriction: dict[tuple[str, Feature, str], set[str]] = defaultdict(set)
     for sol in store.query(queries.ADMISSIBLE_VALUES):  # type: ignore[union-attr]
-        key = (sol["label"].value, _PROPERTY_FEATURE[sol["property"].value], str(sol["restriction"]))
-        per_restriction[key]  # noqa: B018 - a restriction with no listed member admits nothing
+        key = (
+            sol["label"].value,
+            _PROPERTY_FEATURE[sol["property"].value],
+            str(sol["restriction"]),
+        )
+        per_restriction[key]
         if sol["notation"] is not None:
             per_restriction[key].add(sol["notation"].value)
     admissible: dict[str, dict[Feature, frozenset[str]]] = defaultdict(dict)

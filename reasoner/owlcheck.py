@@ -158,7 +158,11 @@ def hermit(path: Path) -> ReasonerReport:
                 owlready2.sync_reasoner_hermit(world, infer_property_values=False, debug=0)
         except owlready2.OwlReadyInconsistentOntologyError as exc:
             return ReasonerReport(False, [], str(exc))
-        unsat = sorted(c.iri for c in world.inconsistent_classes())
+        unsat = sorted(
+            c.iri
+            for c in world.inconsistent_classes()
+            if c.iri != "http://www.w3.org/2002/07/owl#Nothing"
+        )
         world.close()
     return ReasonerReport(True, unsat)
 
@@ -187,5 +191,7 @@ def catalogue_mismatches(kb: KnowledgeBase, entries: list[CatalogueEntry]) -> li
                     f"in the ontology, {'|'.join(sorted(codes))} in the catalogue"
                 )
         if entry.index != cls.index:
-            problems.append(f"{label}: index {cls.index} in the ontology, {entry.index} in the catalogue")
+            problems.append(
+                f"{label}: index {cls.index} in the ontology, {entry.index} in the catalogue"
+            )
     return problems

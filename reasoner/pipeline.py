@@ -70,9 +70,7 @@ def validate_ranking(
     else:
         result = hard_validate(ranking, qualities, config.features, kb)
     if not decision.correct:
-        return Outcome(
-            qualities, False, decision.reason, result.plausible, ranking, [], []
-        )
+        return Outcome(qualities, False, decision.reason, result.plausible, ranking, [], [])
     return Outcome(
         qualities,
         True,

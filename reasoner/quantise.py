@@ -8,6 +8,7 @@ bound), λ0 = 0.1 m for flat, ω = 1.4 on the 2D aspect ratio. None of them is w
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -27,10 +28,13 @@ class Bin:
     upper_inclusive: bool = False
 
     def contains(self, x: float) -> bool:
-        if self.lower is not None and (x < self.lower or (x == self.lower and not self.lower_inclusive)):
+        if self.lower is not None and (
+            x < self.lower or (x == self.lower and not self.lower_inclusive)
+        ):
             return False
         return not (
-            self.upper is not None and (x > self.upper or (x == self.upper and not self.upper_inclusive))
+            self.upper is not None
+            and (x > self.upper or (x == self.upper and not self.upper_inclusive))
         )
 
     def as_dict(self) -> dict[str, object]:
@@ -53,7 +57,7 @@ def check_partition(name: str, bins: tuple[Bin, ...]) -> list[str]:
         problems.append(f"{name}: the first bin {bins[0].notation!r} has a lower bound")
     if bins[-1].upper is not None:
         problems.append(f"{name}: the last bin {bins[-1].notation!r} has an upper bound")
-    for a, b in zip(bins, bins[1:], strict=False):
+    for a, b in itertools.pairwise(bins):
         if a.upper is None or b.lower is None or a.upper != b.lower:
             problems.append(
                 f"{name}: bins {a.notation!r} and {b.notation!r} do not meet "

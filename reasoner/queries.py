@@ -126,5 +126,7 @@ def plausible_query(features: tuple[Feature, ...]) -> str:
     projection = " ".join(f"?{FEATURE_VARIABLE[f]}" for f in ordered)
     text = PREFIXES + _PLAUSIBLE_HEAD.format(projection=projection)
     for feature in ordered:
-        text += _PLAUSIBLE_BLOCK.format(var=FEATURE_VARIABLE[feature], prop=FEATURE_PROPERTY[feature])
+        text += _PLAUSIBLE_BLOCK.format(
+            var=FEATURE_VARIABLE[feature], prop=FEATURE_PROPERTY[feature]
+        )
     return text + "}\n"

@@ -32,7 +32,9 @@ class SelectionRule:
 
     def __post_init__(self) -> None:
         if self.policy not in ("rule", "always", "never"):
-            raise InvalidInput(f"selection policy must be rule, always or never, not {self.policy!r}")
+            raise InvalidInput(
+                f"selection policy must be rule, always or never, not {self.policy!r}"
+            )
         if self.k < 1 or self.min_count < 1:
             raise InvalidInput("selection k and min_count must be at least 1")
         if self.min_count > self.k:
@@ -63,7 +65,9 @@ def decide(ranking: Ranking, rule: SelectionRule) -> Decision:
         )
     why = []
     if not confident:
-        why.append(f"top-1 {top.label} scores {top.score:.4g}, not {sharper} epsilon {rule.epsilon:g}")
+        why.append(
+            f"top-1 {top.label} scores {top.score:.4g}, not {sharper} epsilon {rule.epsilon:g}"
+        )
     if count < rule.min_count:
         why.append(f"{top.label} fills only {count} of the top {rule.k} (needs {rule.min_count})")
     return Decision(True, "corrected: " + "; ".join(why))

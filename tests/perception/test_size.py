@@ -1,0 +1,126 @@
+"""Size estimation on synthetic depth of boxes of known size, pose and distance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from perception.camera import KMI_ASTRA, Intrinsics
+from perception.size import estimate_size, noise_sigma
+from reasoner.errors import InvalidInput
+from tests.conftest import render_box
+
+
+def _rel(a: float, b: float) -> float:
+    return abs(a - b) / b
+
+
+@pytest.mark.parametrize(
+    ("w", "h", "d", "dist"),
+    [(0.6, 1.2, 0.4, 2.5), (0.3, 0.2, 0.15, 1.2), (1.5, 0.8, 0.7, 4.0), (0.2, 0.3, 0.02, 1.5)],
+)
+def test_fronto_parallel_box_is_recovered(w: float, h: float, d: float, dist: float) -> None:
+    depth, xyxy = render_box(w, h, d, dist)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon")
+    big, small = max(w, h), min(w, h)
+    assert _rel(est.dims_m[0], big) < 0.06
+    assert _rel(est.dims_m[1], small) < 0.08
+    assert _rel(est.front_area_m2, w * h) < 0.12
+    assert est.depth_m < 0.05  # only the front face is visible
+    assert est.points_used == est.points_total
+
+
+def test_yawed_box_shows_its_depth() -> None:
+    depth, xyxy = render_box(0.8, 0.9, 0.5, 3.0, yaw_deg=30)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon")
+    assert _rel(est.dims_m[0], 0.9) < 0.08
+    assert _rel(est.dims_m[1], 0.8) < 0.08
+    assert 0.3 < est.depth_m < 0.55
+
+
+def test_wall_behind_a_bbox_crop_is_removed() -> None:
+    depth, xyxy = render_box(0.5, 0.6, 0.3, 2.0, background=3.5)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox")
+    assert "background_removed" in est.flags
+    assert _rel(est.front_area_m2, 0.3) < 0.15
+    assert est.points_used < est.points_total
+
+
+def test_crop_offset_avoids_shear() -> None:
+    intr = KMI_ASTRA
+    depth, xyxy = render_box(0.55, 0.35, 0.05, 2.0, center_px=(560.0, 120.0))
+    right = estimate_size(depth, 1000.0, intr, xyxy)
+    wrong = estimate_size(depth, 1000.0, intr, None)  # treated as centred on the axis
+    assert _rel(right.dims_m[0], 0.55) < 0.06
+    assert "crop_position_unknown" in wrong.flags
+
+
+def test_depth_scale_is_honoured() -> None:
+    mm, xyxy = render_box(0.4, 0.5, 0.2, 2.0, scale=1000.0)
+    tenth, _ = render_box(0.4, 0.5, 0.2, 2.0, scale=10000.0)
+    a = estimate_size(mm, 1000.0, KMI_ASTRA, xyxy)
+    b = estimate_size(tenth, 10000.0, KMI_ASTRA, xyxy)
+    assert a.front_area_m2 == pytest.approx(b.front_area_m2, rel=0.03)
+
+
+def _yaw_extents(yaw: float) -> tuple[float, ...]:
+    depth, xyxy = render_box(0.7, 1.0, 0.02, 2.5, yaw_deg=yaw)
+    return estimate_size(depth, 1000.0, KMI_ASTRA, xyxy).dims_m
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.floats(-40.0, 40.0))
+def test_turning_a_panel_does_not_change_its_face(yaw: float) -> None:
+    base = _yaw_extents(0.0)
+    turned = _yaw_extents(yaw)
+    assert turned[0] == pytest.approx(base[0], rel=0.06)
+    assert turned[1] == pytest.approx(base[1], rel=0.08)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.floats(0.0, 360.0), st.integers(0, 2**16))
+def test_rotating_the_cloud_in_the_ground_plane_keeps_its_extents(angle: float, seed: int) -> None:
+    from perception.size import _extents
+
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform([-0.4, -0.3, -0.1], [0.4, 0.3, 0.1], size=(3000, 3)) + np.array([0, 0, 3.0])
+    up = np.array([0.0, -1.0, 0.0])
+    a = np.radians(angle)
+    rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    centre = np.array([0, 0, 3.0])
+    rotated = (pts - centre) @ rot.T + centre
+    e0 = sorted(_extents(pts, up, 0.0, 0.0))
+    e1 = sorted(_extents(rotated, up, 0.0, 0.0))
+    assert e1 == pytest.approx(e0, rel=0.05, abs=0.01)
+
+
+def test_noise_sigma_measures_sensor_noise() -> None:
+    rng = np.random.default_rng(1)
+    z = 2.0 + rng.normal(0, 0.01, size=(80, 80))
+    assert noise_sigma(z, np.ones_like(z, bool)) == pytest.approx(0.01, rel=0.15)
+    plane = np.tile(np.linspace(2, 3, 80), (80, 1))
+    assert noise_sigma(plane, np.ones_like(plane, bool)) < 1e-6
+
+
+def test_bad_inputs_raise_precise_errors() -> None:
+    depth, xyxy = render_box(0.4, 0.5, 0.2, 2.0)
+    with pytest.raises(InvalidInput, match="no reading"):
+        estimate_size(np.zeros((20, 20), np.uint16))
+    with pytest.raises(InvalidInput, match="16-bit"):
+        estimate_size(depth.astype(np.uint8))
+    with pytest.raises(InvalidInput, match="depth_scale"):
+        estimate_size(depth, 0.0, KMI_ASTRA, xyxy)
+    with pytest.raises(InvalidInput, match="wrong depth_scale"):
+        estimate_size(depth, 1.0, KMI_ASTRA, xyxy)
+    with pytest.raises(InvalidInput, match="outside"):
+        estimate_size(
+            depth, 1000.0, KMI_ASTRA, (600, 400, 600 + depth.shape[1], 400 + depth.shape[0])
+        )
+    with pytest.raises(InvalidInput, match="larger than"):
+        estimate_size(np.ones((500, 700), np.uint16))
+    with pytest.raises(InvalidInput, match="focal"):
+        Intrinsics(0.0, 500.0, 320.0, 240.0, 640, 480)
+    with pytest.raises(InvalidInput, match="region"):
+        estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="circle")
