@@ -5,11 +5,14 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from reasoner.errors import FitMeasureError
+
+if TYPE_CHECKING:
+    from reasoner.dataset import Detection
 
 app = typer.Typer(
     help="Fit to Measure: size-aware validation of object-recognition rankings.",
@@ -18,6 +21,8 @@ app = typer.Typer(
 )
 ontology_app = typer.Typer(help="Build and check size ontologies.", no_args_is_help=True)
 app.add_typer(ontology_app, name="ontology")
+plot_app = typer.Typer(help="Figures as PNG or SVG (by the file's suffix).", no_args_is_help=True)
+app.add_typer(plot_app, name="plot")
 
 
 def _fail(message: str, code: int = 1) -> None:
@@ -173,6 +178,425 @@ def ontology_check(
     if problems:
         raise typer.Exit(1)
     typer.echo("ok")
+
+
+def _read_dataset(
+    path: Path,
+    ontology: Path | None = None,
+    preds: Path | None = None,
+    baseline: str = "k-net",
+    allow_pickle: bool = False,
+) -> list[Detection]:
+    from reasoner.dataset import read_dataset
+
+    try:
+        if (path / "test-imgs.txt").exists():
+            kb = _load_kb(ontology)
+            index = {c.index: c.label for c in kb.classes.values() if c.index is not None}
+            return list(
+                read_dataset(
+                    path, index, predictions=preds, baseline=baseline, allow_pickle=allow_pickle
+                )
+            )
+        return list(read_dataset(path))
+    except FitMeasureError as exc:
+        _fail(str(exc))
+        raise  # unreachable: _fail exits
+
+
+def _progress_estimates(dets: list[Detection], method: str, workers: int | None) -> list[Any]:
+    from app.batch import estimate_all
+
+    with typer.progressbar(length=len(dets), label="estimating sizes", file=sys.stderr) as bar:
+        return estimate_all(dets, method, workers, progress=bar.update)
+
+
+@app.command()
+def estimate(
+    depth: Annotated[Path | None, typer.Argument(help="16-bit PNG depth crop.")] = None,
+    depth_scale: Annotated[float, typer.Option(help="Depth units per metre.")] = 1000.0,
+    fx: Annotated[
+        float | None, typer.Option(help="Focal length x (px); default KMi Astra.")
+    ] = None,
+    fy: Annotated[float | None, typer.Option(help="Focal length y (px).")] = None,
+    cx: Annotated[float | None, typer.Option(help="Principal point x (px).")] = None,
+    cy: Annotated[float | None, typer.Option(help="Principal point y (px).")] = None,
+    width: Annotated[int | None, typer.Option(help="Frame width (px).")] = None,
+    height: Annotated[int | None, typer.Option(help="Frame height (px).")] = None,
+    crop: Annotated[
+        tuple[int, int, int, int] | None, typer.Option(help="x0 y0 x1 y1 of the crop in the frame.")
+    ] = None,
+    region: Annotated[str, typer.Option(help="polygon or bbox.")] = "polygon",
+    mask: Annotated[Path | None, typer.Option(help="8-bit PNG mask.")] = None,
+    method: Annotated[str, typer.Option(help="default or paper.")] = "default",
+    dataset: Annotated[Path | None, typer.Option(help="A detections.jsonl split folder.")] = None,
+    out: Annotated[Path | None, typer.Option(help="JSON lines to write (with --dataset).")] = None,
+    workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Estimate an object's size from one depth crop, or from every crop of a dataset."""
+    from perception.camera import KMI_ASTRA, Intrinsics
+    from perception.depth import decode_depth_png, decode_mask_png
+
+    if method not in ("default", "paper"):
+        _fail("--method is default or paper", 2)
+    if dataset is not None:
+        if out is None:
+            _fail("--dataset needs --out FILE.jsonl", 2)
+            return
+        dets = _read_dataset(dataset)
+        results = _progress_estimates(dets, method, workers)
+        errors = 0
+        with out.open("w") as fh:
+            for det, res in zip(dets, results, strict=True):
+                if isinstance(res, str):
+                    errors += 1
+                    fh.write(json.dumps({"id": det.id, "error": res}) + "\n")
+                else:
+                    fh.write(json.dumps({"id": det.id, "estimate": res.as_dict()}) + "\n")
+        typer.echo(f"wrote {out}: {len(dets) - errors} estimates, {errors} errors", err=True)
+        return
+    if depth is None:
+        _fail("give a depth PNG or --dataset DIR", 2)
+        return
+    k = KMI_ASTRA
+    try:
+        intr = Intrinsics(
+            fx if fx is not None else k.fx,
+            fy if fy is not None else k.fy,
+            cx if cx is not None else k.cx,
+            cy if cy is not None else k.cy,
+            width or k.width,
+            height or k.height,
+        )
+        arr = decode_depth_png(depth.read_bytes(), 4096 * 4096)
+        m = decode_mask_png(mask.read_bytes(), arr.shape, 4096 * 4096) if mask else None
+        if method == "paper":
+            from perception.paper import estimate_size_paper as fn
+        else:
+            from perception.size import estimate_size as fn
+        est = fn(arr, depth_scale, intr, crop, m, region)
+    except (FitMeasureError, OSError) as exc:
+        _fail(str(exc))
+        return
+    if as_json:
+        typer.echo(json.dumps(est.as_dict()))
+    else:
+        dims = " x ".join(f"{d:.3f}" for d in est.dims_m)
+        typer.echo(
+            f"extents {dims} m; front area {est.front_area_m2:.4f} m²; depth {est.depth_m:.3f} m"
+        )
+        typer.echo(
+            f"points {est.points_used}/{est.points_total}; flags: {', '.join(est.flags) or '-'}"
+        )
+
+
+def _config(
+    features: str | None,
+    mode: str | None,
+    epsilon: float | None,
+    min_count: int | None,
+    k: int | None,
+) -> Any:
+    import dataclasses
+
+    from app.settings import get_settings
+    from reasoner.pipeline import Mode
+    from reasoner.qualities import FeatureSet
+    from reasoner.selection import SelectionRule
+
+    base = get_settings().reasoner_config()
+    rule = base.rule
+    try:
+        rule = SelectionRule(
+            epsilon if epsilon is not None else rule.epsilon,
+            min_count or rule.min_count,
+            k or rule.k,
+        )
+        return dataclasses.replace(
+            base,
+            features=FeatureSet(features) if features else base.features,
+            mode=Mode(mode) if mode else base.mode,
+            rule=rule,
+        )
+    except ValueError as exc:
+        _fail(str(exc), 2)
+
+
+@app.command()
+def evaluate(
+    dataset: Annotated[Path, typer.Argument(help="detections.jsonl folder or the paper's layout.")],
+    scenario: Annotated[str, typer.Option(help="selected, best or worst.")] = "selected",
+    features: Annotated[str | None, typer.Option(help="area, area+flat, area+thin, ...")] = None,
+    mode: Annotated[str | None, typer.Option(help="hard or soft.")] = None,
+    epsilon: Annotated[float | None, typer.Option(help="Selection ε.")] = None,
+    min_count: Annotated[int | None, typer.Option(help="Selection i.")] = None,
+    k: Annotated[int | None, typer.Option(help="Selection K.")] = None,
+    method: Annotated[str, typer.Option(help="Size estimator: default or paper.")] = "default",
+    predictions: Annotated[
+        Path | None, typer.Option(help="JSON lines of validated rankings.")
+    ] = None,
+    json_out: Annotated[
+        Path | None, typer.Option("--json", help="Write the numbers as JSON.")
+    ] = None,
+    all_tables: Annotated[
+        bool, typer.Option("--tables/--no-tables", help="Every feature set x scenario x mode.")
+    ] = True,
+    ontology: Annotated[Path | None, typer.Option(help="Ontology (default: bundled).")] = None,
+    workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
+    preds: Annotated[
+        Path | None, typer.Option(help="Paper layout: folder of test_predictions_*.npy.")
+    ] = None,
+    baseline: Annotated[
+        str, typer.Option(help="Paper layout: which model's predictions.")
+    ] = "k-net",
+    allow_pickle: Annotated[
+        bool, typer.Option(help="Paper layout: unpickle trusted prediction files.")
+    ] = False,
+) -> None:
+    """Reproduce the paper's tables on a dataset; write the chosen configuration's predictions."""
+    from app.batch import run_config, score_outcomes
+    from app.evaluate import render, size_accuracy, table, write_predictions
+    from reasoner.selection import Scenario
+
+    kb = _load_kb(ontology)
+    config = _config(features, mode, epsilon, min_count, k)
+    try:
+        chosen_scenario = Scenario(scenario)
+    except ValueError:
+        _fail(f"--scenario is one of {', '.join(s.value for s in Scenario)}", 2)
+        return
+    dets = _read_dataset(dataset, ontology, preds, baseline, allow_pickle)
+    if not dets:
+        _fail(f"{dataset} holds no detection")
+    unlabelled = [d.id for d in dets if not d.label]
+    if unlabelled:
+        _fail(f"{len(unlabelled)} detections have no true label (first: {unlabelled[0]})")
+    estimates = _progress_estimates(dets, method, workers)
+    failed = sum(isinstance(e, str) for e in estimates)
+    if failed:
+        typer.echo(
+            f"warning: {failed} detections have no size estimate; they keep their ML ranking",
+            err=True,
+        )
+    outcomes = run_config(kb, dets, estimates, config, chosen_scenario)
+    chosen = score_outcomes(dets, outcomes)
+    if all_tables:
+        rows = table(kb, dets, estimates, config)
+    else:
+        from app.batch import Row, ml_scores
+
+        rows = [
+            Row("ML ranking", None, None, None, ml_scores(dets)),
+            Row(
+                f"Hybrid ({config.features.value})",
+                config.features.value,
+                chosen_scenario.value,
+                config.mode.value,
+                chosen,
+            ),
+        ]
+    default = (config.features.value, chosen_scenario.value, config.mode.value)
+    render(rows, default, sys.stdout)
+    sizes = size_accuracy(kb, dets, estimates)
+    if sizes is not None:
+        typer.echo(
+            f"\nsize ({sizes.n} detections with true sizes): "
+            f"area-bin accuracy {sizes.area_bin_acc:.3f}, "
+            f"thickness-bin accuracy {sizes.thickness_bin_acc:.3f}, "
+            f"median relative front-area error {sizes.median_rel_area_error:.3f}"
+        )
+    typer.echo(
+        f"\nchosen: features {config.features.value}, scenario {chosen_scenario.value}, "
+        f"mode {config.mode.value}, "
+        f"epsilon {config.rule.epsilon:g}, i {config.rule.min_count}, K {config.rule.k}: "
+        f"weighted F1 {chosen.f1_weighted:.3f} (ML {rows[0].scores.f1_weighted:.3f})"
+    )
+    if predictions is not None:
+        write_predictions(predictions, dets, estimates, outcomes)
+        typer.echo(f"wrote {predictions}", err=True)
+    if json_out is not None:
+        doc = {
+            "dataset": str(dataset),
+            "n": len(dets),
+            "estimator": method,
+            "chosen": {
+                "features": config.features.value,
+                "scenario": chosen_scenario.value,
+                "mode": config.mode.value,
+                "epsilon": config.rule.epsilon,
+                "min_count": config.rule.min_count,
+                "k": config.rule.k,
+                **chosen.as_dict(),
+            },
+            "ml": rows[0].scores.as_dict(),
+            "rows": [r.as_dict() for r in rows],
+            "size": sizes.as_dict() if sizes else None,
+        }
+        json_out.write_text(json.dumps(doc, indent=2))
+        typer.echo(f"wrote {json_out}", err=True)
+
+
+@app.command()
+def tune(
+    dataset: Annotated[Path, typer.Argument(help="detections.jsonl folder.")],
+    features: Annotated[str | None, typer.Option(help="Feature set to tune for.")] = None,
+    mode: Annotated[str | None, typer.Option(help="hard or soft.")] = None,
+    folds: Annotated[int, typer.Option(help="Cross-validation folds.")] = 5,
+    thresholds: Annotated[
+        bool, typer.Option(help="Also search a scale of the area thresholds.")
+    ] = False,
+    write_env: Annotated[
+        Path | None, typer.Option(help="Write FITMEASURE_* settings here.")
+    ] = None,
+    write_ontology: Annotated[
+        Path | None, typer.Option(help="Write the ontology with scaled area thresholds here.")
+    ] = None,
+    ontology: Annotated[Path | None, typer.Option(help="Ontology (default: bundled).")] = None,
+) -> None:
+    """Search ε, i (and an area-threshold scale) for the best weighted F1, cross-validated."""
+    from app.tune import tune as run_tune
+
+    if folds < 2:
+        _fail("--folds must be at least 2", 2)
+    kb = _load_kb(ontology)
+    config = _config(features, mode, None, None, None)
+    dets = _read_dataset(dataset)
+    estimates = _progress_estimates(dets, "default", None)
+    scales = (0.7, 0.8, 0.9, 1.0, 1.12, 1.25, 1.4) if thresholds else (1.0,)
+    with typer.progressbar(length=len(scales), label="searching", file=sys.stderr) as bar:
+        res = run_tune(kb, dets, estimates, config, folds, scales, progress=bar.update)
+    typer.echo(
+        f"epsilon {res.epsilon:.4g}, i {res.min_count}, K {res.k}, "
+        f"area thresholds x{res.area_scale:g}: "
+        f"weighted F1 {res.train_f1_weighted:.3f} on all data, "
+        f"{res.heldout_f1_weighted:.3f} held out "
+        f"({res.folds}-fold), ML ranking {res.ml_f1_weighted:.3f} "
+        f"(features {config.features.value}, mode {config.mode.value})"
+    )
+    if write_env is not None:
+        write_env.write_text(
+            f"FITMEASURE_EPSILON={res.epsilon:.6g}\nFITMEASURE_MIN_COUNT={res.min_count}\n"
+            f"FITMEASURE_TOP_K={res.k}\nFITMEASURE_FEATURES={config.features.value}\n"
+            f"FITMEASURE_MODE={config.mode.value}\n"
+        )
+        typer.echo(f"wrote {write_env}")
+    if write_ontology is not None:
+        from reasoner.ontology_edit import scale_area_thresholds
+
+        source = ontology or __import__("app.settings", fromlist=["x"]).get_settings().ontology
+        write_ontology.write_text(scale_area_thresholds(Path(source).read_text(), res.area_scale))
+        typer.echo(f"wrote {write_ontology}")
+
+
+@plot_app.command("size-plane")
+def plot_size_plane(
+    out: Annotated[Path, typer.Option("-o", "--out", help="PNG or SVG to write.")],
+    ontology: Annotated[Path | None, typer.Option(help="Ontology (default: bundled).")] = None,
+) -> None:
+    """The paper's Figure 1 from the ontology: classes on the area x thickness plane."""
+    from app.plots import size_plane
+
+    size_plane(_load_kb(ontology), out)
+    typer.echo(f"wrote {out}")
+
+
+@plot_app.command("detection")
+def plot_detection(
+    dataset: Annotated[Path, typer.Argument(help="detections.jsonl folder.")],
+    detection_id: Annotated[str, typer.Argument(help="The detection's id.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="PNG or SVG to write.")],
+) -> None:
+    """One detection's depth crop beside its point cloud with the estimated box."""
+    from app.plots import detection
+    from perception.camera import KMI_ASTRA, Intrinsics
+    from perception.depth import decode_depth_png
+
+    dets = {d.id: d for d in _read_dataset(dataset)}
+    det = dets.get(detection_id)
+    if det is None:
+        _fail(f"no detection {detection_id!r} in {dataset}")
+        return
+    depth = decode_depth_png(det.depth_path.read_bytes(), 4096 * 4096)
+    intr = Intrinsics(**det.intrinsics) if det.intrinsics else KMI_ASTRA  # type: ignore[arg-type]
+    detection(
+        depth,
+        out,
+        f"{det.id} ({det.label or 'unlabelled'})",
+        depth_scale=det.depth_scale,
+        intrinsics=intr,
+        crop_xyxy=det.crop_xyxy,
+        region=det.region,
+    )
+    typer.echo(f"wrote {out}")
+
+
+@plot_app.command("confusion")
+def plot_confusion(
+    dataset: Annotated[Path, typer.Argument(help="detections.jsonl folder.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="PNG or SVG to write.")],
+    scenario: Annotated[str, typer.Option(help="selected, best or worst.")] = "selected",
+) -> None:
+    """Top-1 confusion per class before and after validation (default configuration)."""
+    from app.batch import run_config
+    from app.plots import confusion
+    from reasoner.selection import Scenario
+
+    kb = _load_kb(None)
+    config = _config(None, None, None, None, None)
+    dets = _read_dataset(dataset)
+    estimates = _progress_estimates(dets, "default", None)
+    outcomes = run_config(kb, dets, estimates, config, Scenario(scenario))
+    after = [
+        (o.ranking if o else d.ranking).top1.label for d, o in zip(dets, outcomes, strict=True)
+    ]
+    confusion([d.label or "" for d in dets], [d.ranking.top1.label for d in dets], after, out)
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+def detect(
+    depth: Annotated[Path, typer.Argument(help="16-bit PNG depth crop.")],
+    ranking: Annotated[
+        Path, typer.Option(help="JSON: a list of {label, score}, or {ranking: [...]}")
+    ],
+    server: Annotated[str, typer.Option(help="Service URL.")] = "http://127.0.0.1:8000",
+    mask: Annotated[Path | None, typer.Option(help="8-bit PNG mask.")] = None,
+    score_kind: Annotated[str, typer.Option(help="distance or similarity.")] = "distance",
+    crop: Annotated[tuple[int, int, int, int] | None, typer.Option(help="x0 y0 x1 y1.")] = None,
+    region: Annotated[str, typer.Option(help="polygon or bbox.")] = "polygon",
+    depth_scale: Annotated[float, typer.Option(help="Depth units per metre.")] = 1000.0,
+) -> None:
+    """Send one detection to a running service and print its answer (JSON)."""
+    import httpx
+
+    from app.client import FitMeasureClient
+    from app.client import FitMeasureError as ClientError
+
+    try:
+        doc = json.loads(ranking.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        _fail(f"cannot read the ranking: {exc}", 2)
+        return
+    entries = doc["ranking"] if isinstance(doc, dict) else doc
+    try:
+        with FitMeasureClient(server) as client:
+            answer = client.detect(
+                depth.read_bytes(),
+                entries,
+                mask.read_bytes() if mask else None,
+                score_kind=score_kind,
+                crop_xyxy=list(crop) if crop else None,
+                region=region,
+                depth_scale=depth_scale,
+            )
+    except ClientError as exc:
+        _fail(str(exc))
+        return
+    except (httpx.HTTPError, OSError) as exc:
+        _fail(f"cannot reach {server}: {exc}")
+        return
+    typer.echo(json.dumps(answer, indent=2))
 
 
 def main() -> None:

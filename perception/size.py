@@ -303,6 +303,26 @@ def _robust_span(x: NDArray[np.float64]) -> float:
     return float(hi - lo)
 
 
+def _robust_mid(x: NDArray[np.float64]) -> float:
+    lo, hi = np.percentile(x, [EXTENT_PCT, 100.0 - EXTENT_PCT])
+    return float(hi + lo) / 2.0
+
+
+@dataclass(frozen=True)
+class BoxFit:
+    """The fitted box: extents along three orthonormal axes (camera frame) and its centre."""
+
+    axes: NDArray[np.float64]  # (3, 3) rows: up, u, v
+    extents: tuple[float, float, float]  # along up (height), u, v
+    centre: NDArray[np.float64]  # (3,)
+
+    def corners(self) -> NDArray[np.float64]:
+        """``(8, 3)`` corners in camera coordinates (metres)."""
+        signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
+        half = np.asarray(self.extents) / 2.0
+        return np.asarray(self.centre + (signs * half) @ self.axes)
+
+
 # Width of the central (100 - 2 EXTENT_PCT)% of a unit Gaussian: noise's share of a span.
 _GAUSS_SPAN = 2.0 * NormalDist().inv_cdf(1.0 - EXTENT_PCT / 100.0)
 
@@ -327,7 +347,7 @@ def _min_area_angle(
 
 def _extents(
     pts: NDArray[np.float64], up: NDArray[np.float64], sigma: float, pixel_m: float
-) -> tuple[float, float, float]:
+) -> BoxFit:
     """Height along ``up``; the two sides of the min-area rectangle in the plane below it.
 
     ``pixel_m`` is the footprint of one pixel at the object's depth: spans between pixel
@@ -354,7 +374,9 @@ def _extents(
     sv = _deconvolve(_robust_span(-p1 * sa + p2 * ca), sigma * abs(float(dir_v[2])))
     su += pixel_m * (1.0 - abs(float(dir_u[2])))
     sv += pixel_m * (1.0 - abs(float(dir_v[2])))
-    return height, su, sv
+    axes = np.stack([up, dir_u, dir_v])
+    centre = axes.T @ np.array([_robust_mid(pts @ ax) for ax in axes])
+    return BoxFit(axes, (height, su, sv), centre)
 
 
 def estimate_size(
@@ -376,6 +398,11 @@ def estimate_size(
 
 def estimate_from_crop(crop: Crop) -> SizeEstimate:
     """:func:`estimate_size` on a checked :class:`Crop`."""
+    return explain_crop(crop)[0]
+
+
+def explain_crop(crop: Crop) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]:
+    """The estimate, the object's points ``(M, 3)`` and the fitted box (for plots)."""
     h, w = crop.z.shape
     flags = list(crop.flags)
     pts, rows, cols = backproject(crop)
@@ -405,10 +432,10 @@ def estimate_from_crop(crop: Crop) -> SizeEstimate:
     if len(obj) < 3:
         obj = pts
     pixel_m = float(np.median(obj[:, 2])) / crop.intrinsics.fx
-    height, a, b = _extents(obj, up, sigma, pixel_m)
-    dims = tuple(sorted((max(height, 0.0), max(a, 0.0), max(b, 0.0)), reverse=True))
+    box = _extents(obj, up, sigma, pixel_m)
+    dims = sorted((max(e, 0.0) for e in box.extents), reverse=True)
     d0, d1, d2 = float(dims[0]), float(dims[1]), float(dims[2])
-    return SizeEstimate(
+    est = SizeEstimate(
         dims_m=(d0, d1, d2),
         front_area_m2=d0 * d1,
         depth_m=d2,
@@ -419,3 +446,4 @@ def estimate_from_crop(crop: Crop) -> SizeEstimate:
         method="default",
         flags=flags,
     )
+    return est, obj, box

@@ -63,3 +63,97 @@ def read_jsonl(folder: Path) -> Iterator[Detection]:
                 )
             except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
                 raise InvalidInput(f"{path}:{lineno}: {exc}") from exc
+
+
+def _read_lines(path: Path) -> list[str]:
+    try:
+        return [ln.strip() for ln in path.read_text().splitlines() if ln.strip()]
+    except OSError as exc:
+        raise InvalidInput(f"cannot read {path}: {exc}") from exc
+
+
+def read_intrinsics_txt(path: Path) -> dict[str, float]:
+    """A 3x3 camera matrix as text (the KMi ``camera-intrinsics.txt``), 640x480 assumed."""
+    try:
+        vals = [float(v) for v in path.read_text().split()]
+    except (OSError, ValueError) as exc:
+        raise InvalidInput(f"cannot read intrinsics {path}: {exc}") from exc
+    if len(vals) != 9:
+        raise InvalidInput(f"{path}: expected a 3x3 matrix, got {len(vals)} numbers")
+    return {"fx": vals[0], "fy": vals[4], "cx": vals[2], "cy": vals[5], "width": 640, "height": 480}
+
+
+def paper_depth_path(image: str) -> str:
+    """The published code's depth file for an RGB crop: ``a/b_3.png`` -> ``a/bdepth_3.png``."""
+    head, _, tail = image.rpartition("_")
+    return f"{head}depth_{tail}" if head else image
+
+
+def read_paper_layout(
+    folder: Path,
+    index_to_label: dict[int, str],
+    predictions: Path | None = None,
+    baseline: str = "k-net",
+    allow_pickle: bool = False,
+) -> Iterator[Detection]:
+    """The layout of the paper's published code (KMi set).
+
+    ``folder`` holds ``test-imgs.txt`` (one RGB crop path per line, relative to ``folder``
+    or absolute), ``test-labels.txt`` (class indices), the depth crops beside the images
+    (``<name>depth_<n>.png``, millimetres) and optionally ``camera-intrinsics.txt``;
+    ``predictions`` is the folder of ``test_predictions_<baseline>.npy``: an ``(N, R, 2)``
+    array of (class index, L2 distance) rows, best first. It is read without unpickling
+    unless ``allow_pickle`` (only for files you trust).
+    """
+    import numpy as np
+
+    images = _read_lines(folder / "test-imgs.txt")
+    labels = _read_lines(folder / "test-labels.txt")
+    if len(images) != len(labels):
+        raise InvalidInput(f"{len(images)} test images but {len(labels)} labels in {folder}")
+    pred_dir = predictions or folder
+    pred_file = pred_dir / f"test_predictions_{baseline}.npy"
+    try:
+        preds = np.load(pred_file, allow_pickle=allow_pickle)
+    except ValueError as exc:
+        raise InvalidInput(
+            f"{pred_file} holds Python objects; it is only read with --allow-pickle (trusted files)"
+        ) from exc
+    except OSError as exc:
+        raise InvalidInput(f"cannot read {pred_file}: {exc}") from exc
+    preds = np.asarray(preds, dtype=float)
+    if preds.ndim != 3 or preds.shape[0] != len(images) or preds.shape[2] != 2:
+        raise InvalidInput(f"{pred_file}: expected shape ({len(images)}, R, 2), got {preds.shape}")
+    intr_path = folder / "camera-intrinsics.txt"
+    intrinsics = read_intrinsics_txt(intr_path) if intr_path.exists() else None
+
+    def label_of(value: float | str) -> str:
+        try:
+            return index_to_label[int(float(value))]
+        except (KeyError, ValueError):
+            raise InvalidInput(f"class index {value!r} is not in the knowledge base") from None
+
+    for i, (image, lab) in enumerate(zip(images, labels, strict=True)):
+        ranking = Ranking.of(((label_of(c), s) for c, s in preds[i]), "distance")
+        depth = Path(paper_depth_path(image))
+        yield Detection(
+            id=str(i),
+            depth_path=depth if depth.is_absolute() else folder / depth,
+            ranking=ranking,
+            intrinsics=intrinsics,
+            region="polygon",
+            label=label_of(lab),
+        )
+
+
+def read_dataset(
+    path: Path, index_to_label: dict[int, str] | None = None, **kwargs: object
+) -> Iterator[Detection]:
+    """Detections from a ``detections.jsonl`` split or the paper's layout (by what is there)."""
+    if path.is_file() or (path / "detections.jsonl").exists():
+        return read_jsonl(path)
+    if (path / "test-imgs.txt").exists():
+        if index_to_label is None:
+            raise InvalidInput("the paper's layout needs the class index of the knowledge base")
+        return read_paper_layout(path, index_to_label, **kwargs)  # type: ignore[arg-type]
+    raise InvalidInput(f"{path}: neither detections.jsonl nor the paper's test-imgs.txt layout")

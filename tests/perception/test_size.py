@@ -91,9 +91,22 @@ def test_rotating_the_cloud_in_the_ground_plane_keeps_its_extents(angle: float, 
     rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     centre = np.array([0, 0, 3.0])
     rotated = (pts - centre) @ rot.T + centre
-    e0 = sorted(_extents(pts, up, 0.0, 0.0))
-    e1 = sorted(_extents(rotated, up, 0.0, 0.0))
+    e0 = sorted(_extents(pts, up, 0.0, 0.0).extents)
+    e1 = sorted(_extents(rotated, up, 0.0, 0.0).extents)
     assert e1 == pytest.approx(e0, rel=0.05, abs=0.01)
+
+
+def test_box_corners_enclose_the_object() -> None:
+    from perception.size import explain_crop, prepare_crop
+
+    depth, xyxy = render_box(0.5, 0.4, 0.3, 2.0, yaw_deg=20)
+    est, obj, box = explain_crop(prepare_crop(depth, 1000.0, KMI_ASTRA, xyxy))
+    corners = box.corners()
+    assert corners.shape == (8, 3)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    inside = np.all((obj >= lo - 0.01) & (obj <= hi + 0.01), axis=1)
+    assert inside.mean() > 0.97
+    assert est.points_used == len(obj)
 
 
 def test_noise_sigma_measures_sensor_noise() -> None:
