@@ -57,7 +57,7 @@ def serve(
         if not ontology.exists():
             _fail(f"no ontology at {ontology}")
         os.environ["FITMEASURE_ONTOLOGY"] = str(ontology.resolve())
-    os.environ.setdefault("FITMEASURE_BIND_HOST", host)
+    os.environ["FITMEASURE_BIND_HOST"] = host
     uvicorn.run(
         "app.main:create_app",
         factory=True,

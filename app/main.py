@@ -78,15 +78,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        from app.store import open_store
+        from app.sparql import is_loopback
+        from app.store import open_store, watch_remote
 
-        kb, path = await asyncio.to_thread(open_store, settings)
+        if settings.sparql_update == "open" and not is_loopback(settings.bind_host):
+            raise RuntimeError(
+                "FITMEASURE_SPARQL_UPDATE=open is only allowed on a loopback address, "
+                f"not {settings.bind_host}"
+            )
+        kb, path, remote = await asyncio.to_thread(open_store, settings)
         holder = KBHolder(kb, path)
         app.state.kb = holder
         app.state.settings = settings
+        app.state.remote = remote
         app.state.limiter = anyio.CapacityLimiter(settings.workers_threads)
         watcher = None
-        if settings.watch_ontology and path is not None:
+        if remote is not None:
+            app.state.refresh_remote = lambda: remote.refresh(holder)
+            watcher = asyncio.create_task(watch_remote(remote, holder, settings.store_refresh_s))
+        elif settings.watch_ontology and path is not None:
             watcher = asyncio.create_task(watch_ontology(holder))
         log.info("serving %d classes from %s", len(kb.classes), kb.source)
         try:
@@ -129,8 +139,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
 
-    from app import routes_ops, routes_v1
+    from app import routes_ops, routes_v1, sparql
 
     app.include_router(routes_ops.router)
     app.include_router(routes_v1.router)
+    app.include_router(sparql.router)
     return app

@@ -40,12 +40,28 @@ def problem(
 class ServiceProblem(Exception):
     """An HTTP-level problem raised by a route (wrong media type, missing part, ...)."""
 
-    def __init__(self, status: int, title: str, detail: str, **extra: Any) -> None:
+    def __init__(
+        self,
+        status: int,
+        title: str,
+        detail: str,
+        headers: dict[str, str] | None = None,
+        **extra: Any,
+    ) -> None:
         super().__init__(detail)
         self.status, self.title, self.detail, self.extra = status, title, detail, extra
+        self.headers = headers or {}
 
 
 def problem_for(exc: FitMeasureError) -> JSONResponse:
+    from reasoner.sparql_results import QueryRefused, QuerySyntaxError, QueryTooExpensive
+
+    if isinstance(exc, QuerySyntaxError):
+        return problem(400, "Malformed query", str(exc))
+    if isinstance(exc, QueryRefused):
+        return problem(403, "Query refused", str(exc))
+    if isinstance(exc, QueryTooExpensive):
+        return problem(503, "Query too expensive", str(exc))
     if isinstance(exc, InputTooLarge):
         return problem(413, "Payload too large", str(exc))
     if isinstance(exc, UnknownLabels):
@@ -66,7 +82,9 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(ServiceProblem)
     async def _svc(_: Request, exc: ServiceProblem) -> JSONResponse:
-        return problem(exc.status, exc.title, exc.detail, **exc.extra)
+        resp = problem(exc.status, exc.title, exc.detail, **exc.extra)
+        resp.headers.update(exc.headers)
+        return resp
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:

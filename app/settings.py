@@ -72,6 +72,8 @@ class Settings(BaseSettings):
     cors_origins: list[str] = Field(default_factory=list)
     store_query_url: str | None = None
     store_update_url: str | None = None
+    store_refresh_s: float = Field(5.0, gt=0, description="How often replicas re-read the store.")
+    bind_host: str = Field("127.0.0.1", description="Where the server listens (set by serve).")
 
     def reasoner_config(self) -> ReasonerConfig:
         """The reasoner configuration these settings describe."""

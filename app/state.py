@@ -37,6 +37,20 @@ class KBHolder:
             self.last_error = None
             self.generation += 1
 
+    def refresh_from_store(self) -> None:
+        """Rebuild the lookups after a SPARQL update changed the served store in place.
+
+        If the store no longer describes a usable knowledge base (an update removed the
+        vocabulary, say), the detection API keeps the last good lookups and says so.
+        """
+        try:
+            kb = KnowledgeBase.from_store(self.kb.store, source=self.kb.source)
+        except FitMeasureError as exc:
+            self.last_error = f"after a SPARQL update the store is no longer a size KB: {exc}"
+            log.warning("%s", self.last_error)
+            return
+        self.replace(kb)
+
     def reload_from_file(self) -> bool:
         """Reload from :attr:`path`; on failure keep serving and remember why."""
         if self.path is None:

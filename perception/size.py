@@ -38,12 +38,15 @@ SUPPORT_MAX_TILT_DEG = 35.0  # the camera may pitch; the support plane stays nea
 SUPPORT_MIN_FRACTION = 0.04  # a plane holding fewer points is not a support
 SUPPORT_TOL_M = 0.015  # inlier distance to the plane, plus the depth noise term below
 RANSAC_ITERS = 48
+SUPPORT_SCORE_POINTS = 1500  # points that score each plane hypothesis
 LAYER_REL_BIN = 0.01  # depth histogram bin, relative to the median depth (>= 1 cm)
 LAYER_MIN_BIN_FRACTION = 0.0015  # bins below this share of points are gaps (flying pixels)
 LAYER_MIN_FRACTION = 0.05  # layers smaller than this are not the object
 EXTENT_PCT = 0.5  # percentile clipping of extents, each side
-ANGLE_STEP_DEG = 3.0
-ANGLE_SUBSAMPLE = 3000
+ANGLE_STEP_DEG = 6.0  # coarse orientation search step, refined to a sixth of it
+ANGLE_SUBSAMPLE = 500  # points used to search the rectangle's orientation
+MAX_SAMPLE = 4000  # points estimated from; larger crops are sampled evenly
+NOISE_ROWS = 48  # rows used to measure the depth noise
 MIN_POINTS = 20
 
 
@@ -59,6 +62,7 @@ class SizeEstimate:
     points_used: int
     points_total: int
     method: str
+    points_sampled: int = 0
     flags: list[str] = field(default_factory=list)
 
     @property
@@ -75,6 +79,7 @@ class SizeEstimate:
             "aspect_ratio_px": round(self.aspect_ratio_px, 4),
             "points_used": self.points_used,
             "points_total": self.points_total,
+            "points_sampled": self.points_sampled,
             "method": self.method,
             "flags": list(self.flags),
         }
@@ -161,9 +166,17 @@ def prepare_crop(
     return Crop(z, valid, x0, y0, intrinsics, region, flags)
 
 
-def backproject(crop: Crop) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
-    """Valid pixels to ``(N, 3)`` camera points (metres; x right, y down, z forward)."""
+def backproject(
+    crop: Crop, max_points: int | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
+    """Valid pixels to ``(N, 3)`` camera points (metres; x right, y down, z forward).
+
+    With ``max_points``, at most that many pixels, sampled evenly in raster order.
+    """
     rows, cols = np.nonzero(crop.valid)
+    if max_points is not None and len(rows) > max_points:
+        pick = np.linspace(0, len(rows) - 1, max_points).astype(np.intp)
+        rows, cols = rows[pick], cols[pick]
     z = crop.z[rows, cols]
     k = crop.intrinsics
     x = (cols + crop.x0 - k.cx) * z / k.fx
@@ -174,10 +187,14 @@ def backproject(crop: Crop) -> tuple[NDArray[np.float64], NDArray[np.intp], NDAr
 def noise_sigma(z: NDArray[np.float64], valid: NDArray[np.bool_]) -> float:
     """Depth noise (m) from second differences along rows, which cancel planar slopes.
 
-    ``z``: ``(H, W)`` metres; only triples of valid neighbours count. Robust (MAD).
+    ``z``: ``(H, W)`` metres; only triples of valid neighbours count. Robust (MAD), on at
+    most ``NOISE_ROWS`` evenly spaced rows.
     """
     if z.shape[1] < 3:
         return 0.0
+    if z.shape[0] > NOISE_ROWS:
+        keep = np.linspace(0, z.shape[0] - 1, NOISE_ROWS).astype(np.intp)
+        z, valid = z[keep], valid[keep]
     ok = valid[:, :-2] & valid[:, 1:-1] & valid[:, 2:]
     d2 = (z[:, :-2] - 2.0 * z[:, 1:-1] + z[:, 2:])[ok]
     if len(d2) < 10:
@@ -213,7 +230,7 @@ def _support_plane(
     if not upright.any():
         return None
     normals, a = normals[upright], a[upright]
-    step = max(1, len(cand) // ANGLE_SUBSAMPLE)
+    step = max(1, len(cand) // SUPPORT_SCORE_POINTS)
     score_pts = cand[::step]
     tol = SUPPORT_TOL_M + 3.0 * sigma
     dist = np.abs(normals @ score_pts.T - np.einsum("kj,kj->k", normals, a)[:, None])
@@ -298,14 +315,12 @@ def _choose_layer(
     return big[best]
 
 
-def _robust_span(x: NDArray[np.float64]) -> float:
-    lo, hi = np.percentile(x, [EXTENT_PCT, 100.0 - EXTENT_PCT])
-    return float(hi - lo)
-
-
-def _robust_mid(x: NDArray[np.float64]) -> float:
-    lo, hi = np.percentile(x, [EXTENT_PCT, 100.0 - EXTENT_PCT])
-    return float(hi + lo) / 2.0
+def _robust_range(x: NDArray[np.float64]) -> tuple[float, float]:
+    """The EXTENT_PCT and 100 - EXTENT_PCT order statistics of ``x`` (one partition)."""
+    n = len(x)
+    k = min(n - 1, int(EXTENT_PCT / 100.0 * n))
+    part = np.partition(x, (k, n - 1 - k))
+    return float(part[k]), float(part[n - 1 - k])
 
 
 @dataclass(frozen=True)
@@ -335,14 +350,17 @@ def _deconvolve(span: float, noise: float) -> float:
 def _min_area_angle(
     s1: NDArray[np.float64], s2: NDArray[np.float64], degrees: NDArray[np.float64]
 ) -> float:
-    """The angle (radians) among ``degrees`` whose rotated percentile box has least area."""
+    """The angle (radians) among ``degrees`` whose rotated robust box has the least area."""
     angles = np.radians(degrees)
     c, s = np.cos(angles), np.sin(angles)
     u = s1[None, :] * c[:, None] + s2[None, :] * s[:, None]
     v = -s1[None, :] * s[:, None] + s2[None, :] * c[:, None]
-    q = np.percentile(np.stack([u, v]), [EXTENT_PCT, 100 - EXTENT_PCT], axis=2)
-    spans = q[1] - q[0]  # (2, A)
-    return float(angles[int(np.argmin(spans[0] * spans[1]))])
+    n = len(s1)
+    k = min(n - 1, int(EXTENT_PCT / 100.0 * n))
+    both = np.partition(np.concatenate([u, v]), (k, n - 1 - k), axis=1)
+    spans = both[:, n - 1 - k] - both[:, k]
+    area = spans[: len(angles)] * spans[len(angles) :]
+    return float(angles[int(np.argmin(area))])
 
 
 def _extents(
@@ -357,8 +375,8 @@ def _extents(
     e1 = np.array([1.0, 0.0, 0.0]) - up * up[0]
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(up, e1)
-    hgt = pts @ up
-    height = _deconvolve(_robust_span(hgt), sigma * abs(float(up[2])))
+    h_lo, h_hi = _robust_range(pts @ up)
+    height = _deconvolve(h_hi - h_lo, sigma * abs(float(up[2])))
     height += pixel_m * (1.0 - abs(float(up[2])))
     p1, p2 = pts @ e1, pts @ e2
     step = max(1, len(pts) // ANGLE_SUBSAMPLE)
@@ -370,12 +388,15 @@ def _extents(
     ca, sa = math.cos(a), math.sin(a)
     dir_u = e1 * ca + e2 * sa
     dir_v = -e1 * sa + e2 * ca
-    su = _deconvolve(_robust_span(p1 * ca + p2 * sa), sigma * abs(float(dir_u[2])))
-    sv = _deconvolve(_robust_span(-p1 * sa + p2 * ca), sigma * abs(float(dir_v[2])))
+    u_lo, u_hi = _robust_range(p1 * ca + p2 * sa)
+    v_lo, v_hi = _robust_range(-p1 * sa + p2 * ca)
+    su = _deconvolve(u_hi - u_lo, sigma * abs(float(dir_u[2])))
+    sv = _deconvolve(v_hi - v_lo, sigma * abs(float(dir_v[2])))
     su += pixel_m * (1.0 - abs(float(dir_u[2])))
     sv += pixel_m * (1.0 - abs(float(dir_v[2])))
     axes = np.stack([up, dir_u, dir_v])
-    centre = axes.T @ np.array([_robust_mid(pts @ ax) for ax in axes])
+    mids = np.array([h_lo + h_hi, u_lo + u_hi, v_lo + v_hi]) / 2.0
+    centre = axes.T @ mids
     return BoxFit(axes, (height, su, sv), centre)
 
 
@@ -405,14 +426,16 @@ def explain_crop(crop: Crop) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]
     """The estimate, the object's points ``(M, 3)`` and the fitted box (for plots)."""
     h, w = crop.z.shape
     flags = list(crop.flags)
-    pts, rows, cols = backproject(crop)
-    n_total = len(pts)
+    n_total = int(np.count_nonzero(crop.valid))
+    # robust statistics need no more than MAX_SAMPLE points: larger crops are sampled
+    pts, rows, cols = backproject(crop, MAX_SAMPLE)
+    n_sample = len(pts)
     rng = np.random.default_rng(0)
     sigma = noise_sigma(crop.z, crop.valid)
-    keep = np.ones(n_total, dtype=bool)
+    keep = np.ones(n_sample, dtype=bool)
     up = np.array([0.0, -1.0, 0.0])
     # a polygon region already excludes what the object stands on
-    if crop.region == "bbox" and n_total >= MIN_POINTS:
+    if crop.region == "bbox" and n_sample >= MIN_POINTS:
         support = _support_plane(pts, rows, h, sigma, rng)
         if support is not None:
             keep &= ~support[0]
@@ -441,8 +464,9 @@ def explain_crop(crop: Crop) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]
         depth_m=d2,
         width_px=w,
         height_px=h,
-        points_used=len(obj),
+        points_used=round(len(obj) * n_total / n_sample),
         points_total=n_total,
+        points_sampled=n_sample,
         method="default",
         flags=flags,
     )

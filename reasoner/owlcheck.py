@@ -195,3 +195,46 @@ def catalogue_mismatches(kb: KnowledgeBase, entries: list[CatalogueEntry]) -> li
                 f"{label}: index {cls.index} in the ontology, {entry.index} in the catalogue"
             )
     return problems
+
+
+def dropped_classes(current: KnowledgeBase, new: KnowledgeBase) -> list[str]:
+    """Classes (with features) of ``current`` that ``new`` lacks or describes with none."""
+    problems = []
+    for label, cls in current.classes.items():
+        if not cls.admissible:
+            continue
+        other = new.classes.get(label)
+        if other is None:
+            problems.append(f"class {label} was dropped")
+            continue
+        lost = sorted(f.value for f in cls.admissible if f not in other.admissible)
+        if lost:
+            problems.append(f"class {label} lost its {', '.join(lost)}")
+    return problems
+
+
+def validate_replacement(
+    data: bytes, fmt: ox.RdfFormat, current: KnowledgeBase, reasoner: bool = True
+) -> KnowledgeBase:
+    """A new knowledge base from ``data``, or :class:`OntologyError` with every problem found.
+
+    Checks: it parses and describes the size vocabulary; the OWL API's OWL 2 DL profile;
+    HermiT consistency and satisfiability; no class of ``current`` is dropped with its features.
+    """
+    new = KnowledgeBase.from_bytes(data, fmt, source="<upload>")
+    problems = dropped_classes(current, new)
+    if reasoner:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "upload.nt"
+            path.write_bytes(
+                new.store.dump(format=ox.RdfFormat.N_TRIPLES, from_graph=ox.DefaultGraph()) or b""
+            )
+            report = dl_profile(path)
+            problems += [f"OWL 2 DL: {v}" for v in report.violations]
+            verdict = hermit(path)
+            if not verdict.consistent:
+                problems.append(f"HermiT: the ontology is inconsistent: {verdict.message}")
+            problems += [f"HermiT: unsatisfiable class {c}" for c in verdict.unsatisfiable]
+    if problems:
+        raise OntologyError("the ontology was rejected; the previous one keeps serving", problems)
+    return new

@@ -106,7 +106,7 @@ def test_box_corners_enclose_the_object() -> None:
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     inside = np.all((obj >= lo - 0.01) & (obj <= hi + 0.01), axis=1)
     assert inside.mean() > 0.97
-    assert est.points_used == len(obj)
+    assert est.points_sampled == len(obj) == 4000
 
 
 def test_noise_sigma_measures_sensor_noise() -> None:
