@@ -21,7 +21,7 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -110,8 +110,9 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers) as pool:
         t0 = time.time()
         paper = list(pool.map(run_one, [(d, "paper") for d in small], chunksize=4))
+        wall = time.time() - t0
         print(
-            f"(paper pipeline wall time on {len(small)} crops, {args.workers} processes: {time.time() - t0:.1f} s)"
+            f"(paper pipeline: {wall:.1f} s wall on {len(small)} crops, {args.workers} processes)"
         )
     default_small = [run_one((d, "default")) for d in small]
     a = summarise("paper, small crops", small, paper)
@@ -134,9 +135,8 @@ def main() -> None:
         for _ in range(reps):
             estimate_size(depth, 1000.0, KMI_ASTRA, (0, 0, side, side), None, "bbox")
         dt = (time.perf_counter() - t0) / reps
-        print(
-            f"  {side}x{side} ({side * side} points): {dt * 1e3:.2f} ms, {side * side / dt / 1e6:.2f} M points/s"
-        )
+        rate = side * side / dt / 1e6
+        print(f"  {side}x{side} ({side * side} points): {dt * 1e3:.2f} ms, {rate:.2f} M points/s")
 
 
 if __name__ == "__main__":
