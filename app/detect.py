@@ -5,14 +5,16 @@ from __future__ import annotations
 import base64
 import binascii
 import dataclasses
+import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from app.schemas import DetectionIn, SelectionIn
+from app.schemas import DetectionIn, DetectionJSON, SelectionIn
 from perception.camera import KMI_ASTRA, Intrinsics
 from perception.depth import decode_depth_png, decode_mask_png
 from perception.size import SizeEstimate, estimate_size
-from reasoner.errors import InputTooLarge, InvalidInput
+from reasoner.errors import FitMeasureError, InputTooLarge, InvalidInput
 from reasoner.kb import KnowledgeBase
 from reasoner.pipeline import Outcome, ReasonerConfig, validate_ranking
 from reasoner.ranking import Ranking
@@ -107,3 +109,93 @@ def shape_response(est: SizeEstimate, outcome: Outcome, config: ReasonerConfig) 
         ],
         "warnings": warnings,
     }
+
+
+@dataclass(frozen=True)
+class Answer:
+    """A finished HTTP answer: status, JSON body and whether selection corrected."""
+
+    status: int
+    body: bytes
+    corrected: bool | None = None
+
+    @property
+    def media_type(self) -> str:
+        return "application/json" if self.status < 400 else "application/problem+json"
+
+
+def _answer(fn: Callable[[], dict[str, Any]]) -> Answer:
+    from pydantic import ValidationError
+
+    from app.problems import problem_doc, validation_doc
+
+    try:
+        result = fn()
+    except FitMeasureError as exc:
+        doc = problem_doc(exc)
+        return Answer(doc["status"], json.dumps(doc).encode())
+    except ValidationError as exc:
+        doc = validation_doc(exc)
+        return Answer(doc["status"], json.dumps(doc).encode())
+    return Answer(200, json.dumps(result).encode(), result.get("corrected"))
+
+
+def answer_multipart(
+    kb: KnowledgeBase,
+    spec_text: str,
+    depth_png: bytes,
+    mask_png: bytes | None,
+    defaults: ReasonerConfig,
+    limits: Limits,
+) -> Answer:
+    """``POST /v1/detections`` (multipart): the ``detection`` JSON text and the PNG parts."""
+    return _answer(
+        lambda: run_detection(
+            kb, DetectionIn.model_validate_json(spec_text), depth_png, mask_png, defaults, limits
+        )
+    )
+
+
+def answer_json(kb: KnowledgeBase, body: bytes, defaults: ReasonerConfig, limits: Limits) -> Answer:
+    """``POST /v1/detections`` (JSON): the PNGs base64-encoded in the body."""
+
+    def run() -> dict[str, Any]:
+        full = DetectionJSON.model_validate_json(body)
+        depth = b64decode(full.depth_png_base64, "depth_png_base64")
+        mask = b64decode(full.mask_png_base64, "mask_png_base64") if full.mask_png_base64 else None
+        return run_detection(kb, full, depth, mask, defaults, limits)
+
+    return _answer(run)
+
+
+def answer_batch(
+    kb: KnowledgeBase, body: bytes, defaults: ReasonerConfig, limits: Limits, max_batch: int
+) -> Answer:
+    """``POST /v1/detections/batch``: each detection's result or its problem, in order."""
+    from app.problems import problem_doc
+    from app.schemas import BatchIn
+
+    def run() -> dict[str, Any]:
+        batch = BatchIn.model_validate_json(body)
+        if len(batch.detections) > max_batch:
+            raise InputTooLarge(
+                f"the batch has {len(batch.detections)} detections, more than the limit {max_batch}"
+            )
+        results: list[dict[str, Any]] = []
+        for i, det in enumerate(batch.detections):
+            try:
+                depth = b64decode(det.depth_png_base64, "depth_png_base64")
+                mask = (
+                    b64decode(det.mask_png_base64, "mask_png_base64")
+                    if det.mask_png_base64
+                    else None
+                )
+                results.append(
+                    {"index": i, "result": run_detection(kb, det, depth, mask, defaults, limits)}
+                )
+            except FitMeasureError as exc:
+                results.append({"index": i, "problem": problem_doc(exc)})
+        return {"results": results}
+
+    answer = _answer(run)
+    return Answer(answer.status, answer.body)

@@ -5,8 +5,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sys
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
+from typing import Any
 
 import anyio
 from fastapi import FastAPI, Request, Response
@@ -86,12 +88,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "FITMEASURE_SPARQL_UPDATE=open is only allowed on a loopback address, "
                 f"not {settings.bind_host}"
             )
+        sys.setswitchinterval(settings.gil_switch_interval_s)
         kb, path, remote = await asyncio.to_thread(open_store, settings)
         holder = KBHolder(kb, path)
         app.state.kb = holder
         app.state.settings = settings
         app.state.remote = remote
         app.state.limiter = anyio.CapacityLimiter(settings.workers_threads)
+        compute = None
+        if settings.compute_processes > 0:
+            from app.compute import ComputePool
+
+            compute = ComputePool(settings.compute_processes)
+            await asyncio.to_thread(compute.warm, kb, holder.generation)
+        app.state.compute = compute
         watcher = None
         if remote is not None:
             app.state.refresh_remote = lambda: remote.refresh(holder)
@@ -102,6 +112,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            if compute is not None:
+                await asyncio.to_thread(compute.close)
             if watcher is not None:
                 watcher.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
@@ -144,4 +156,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(routes_ops.router)
     app.include_router(routes_v1.router)
     app.include_router(sparql.router)
+    _document_raw_bodies(app)
     return app
+
+
+def _document_raw_bodies(app: FastAPI) -> None:
+    """Add the schemas of bodies that routes read themselves (multipart or JSON)."""
+    from fastapi.openapi.utils import get_openapi
+    from pydantic.json_schema import models_json_schema
+
+    from app.schemas import BatchIn, DetectionJSON
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = get_openapi(
+            title=app.title, version=app.version, summary=app.summary, routes=app.routes
+        )
+        _, defs = models_json_schema(
+            [(BatchIn, "validation"), (DetectionJSON, "validation")],
+            ref_template="#/components/schemas/{model}",
+        )
+        schema.setdefault("components", {}).setdefault("schemas", {}).update(defs["$defs"])
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]

@@ -8,6 +8,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from reasoner.errors import (
@@ -24,16 +25,18 @@ PROBLEM_JSON = "application/problem+json"
 _TYPE = "https://w3id.org/fit-to-measure/problems/"
 
 
-def problem(
-    status: int, title: str, detail: str, kind: str | None = None, **extra: Any
-) -> JSONResponse:
-    body = {
-        "type": _TYPE + (kind or title.lower().replace(" ", "-")),
+def problem_body(status: int, title: str, detail: str, **extra: Any) -> dict[str, Any]:
+    return {
+        "type": _TYPE + title.lower().replace(" ", "-"),
         "title": title,
         "status": status,
         "detail": detail,
         **extra,
     }
+
+
+def problem(status: int, title: str, detail: str, **extra: Any) -> JSONResponse:
+    body = problem_body(status, title, detail, **extra)
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON)
 
 
@@ -53,24 +56,41 @@ class ServiceProblem(Exception):
         self.headers = headers or {}
 
 
-def problem_for(exc: FitMeasureError) -> JSONResponse:
+def problem_doc(exc: FitMeasureError) -> dict[str, Any]:
+    """The problem document for a domain error (its ``status`` is the HTTP status)."""
     from reasoner.sparql_results import QueryRefused, QuerySyntaxError, QueryTooExpensive
 
     if isinstance(exc, QuerySyntaxError):
-        return problem(400, "Malformed query", str(exc))
+        return problem_body(400, "Malformed query", str(exc))
     if isinstance(exc, QueryRefused):
-        return problem(403, "Query refused", str(exc))
+        return problem_body(403, "Query refused", str(exc))
     if isinstance(exc, QueryTooExpensive):
-        return problem(503, "Query too expensive", str(exc))
+        return problem_body(503, "Query too expensive", str(exc))
     if isinstance(exc, InputTooLarge):
-        return problem(413, "Payload too large", str(exc))
+        return problem_body(413, "Payload too large", str(exc))
     if isinstance(exc, UnknownLabels):
-        return problem(422, "Unknown labels", str(exc), labels=exc.labels)
+        return problem_body(422, "Unknown labels", str(exc), labels=exc.labels)
     if isinstance(exc, InvalidInput):
-        return problem(422, "Invalid input", str(exc))
+        return problem_body(422, "Invalid input", str(exc))
     if isinstance(exc, OntologyError):
-        return problem(422, "Invalid ontology", str(exc), problems=exc.problems)
-    return problem(400, "Bad request", str(exc))
+        return problem_body(422, "Invalid ontology", str(exc), problems=exc.problems)
+    return problem_body(400, "Bad request", str(exc))
+
+
+def validation_doc(exc: ValidationError, what: str = "detection") -> dict[str, Any]:
+    """A pydantic error as a problem: 400 for malformed JSON, 422 for invalid content."""
+    errors = [
+        {"loc": [str(p) for p in e["loc"]], "msg": e["msg"]} for e in exc.errors(include_url=False)
+    ]
+    detail = "; ".join(f"{'.'.join(e['loc']) or 'body'}: {e['msg']}" for e in errors)
+    if any(str(e["msg"]).startswith("Invalid JSON") for e in errors):
+        return problem_body(400, "Malformed JSON", detail, errors=errors)
+    return problem_body(422, f"Invalid {what}", detail, errors=errors)
+
+
+def problem_for(exc: FitMeasureError) -> JSONResponse:
+    doc = problem_doc(exc)
+    return JSONResponse(doc, status_code=doc["status"], media_type=PROBLEM_JSON)
 
 
 def install(app: FastAPI) -> None:

@@ -2,29 +2,26 @@
 
 from __future__ import annotations
 
-import json
+import asyncio
 from typing import Annotated, Any
 
 import anyio
 from fastapi import APIRouter, Depends, Query, Request
-from pydantic import ValidationError
+from fastapi.responses import Response
 from starlette.datastructures import UploadFile
 
 from app.deps import current_kb
-from app.detect import Limits, b64decode, run_detection
-from app.problems import ServiceProblem, problem_for
+from app.detect import Answer, Limits, answer_batch, answer_json, answer_multipart
+from app.problems import ServiceProblem
 from app.schemas import (
-    BatchIn,
     BatchOut,
     ClassesOut,
     ClassOut,
-    DetectionIn,
-    DetectionJSON,
     DetectionOut,
     PlausibleOut,
 )
 from app.settings import Settings, get_settings
-from reasoner.errors import FitMeasureError, InputTooLarge
+from reasoner.errors import InputTooLarge
 from reasoner.kb import KBClass, KnowledgeBase
 from reasoner.qualities import Area, AspectRatio, Feature, Thickness
 from reasoner.validate import observed_codes
@@ -76,28 +73,6 @@ async def _in_thread(request: Request, settings: Settings, fn: Any, *args: Any) 
         ) from None
 
 
-def _parse_spec(text: str) -> DetectionIn:
-    try:
-        return DetectionIn.model_validate_json(text)
-    except ValidationError as exc:
-        raise _spec_problem(exc) from None
-
-
-def _spec_problem(exc: ValidationError) -> ServiceProblem:
-    errors = [
-        {"loc": [str(p) for p in e["loc"]], "msg": e["msg"]} for e in exc.errors(include_url=False)
-    ]
-    detail = "; ".join(f"{'.'.join(e['loc']) or 'body'}: {e['msg']}" for e in errors)
-    title = (
-        "Malformed JSON"
-        if any(str(e["msg"]).startswith("Invalid JSON") for e in errors)
-        else "Invalid detection"
-    )
-    return ServiceProblem(
-        422 if title == "Invalid detection" else 400, title, detail, errors=errors
-    )
-
-
 async def _read_part(form: Any, name: str, limit: int) -> bytes | None:
     part = form.get(name)
     if part is None:
@@ -123,8 +98,9 @@ async def _read_part(form: Any, name: str, limit: int) -> bytes | None:
         422: {"description": "Invalid detection"},
     },
 )
-async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> dict[str, Any]:
+async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> Response:
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    config, limits = settings.reasoner_config(), _limits(settings)
     if ctype == "multipart/form-data":
         try:
             form = await request.form(
@@ -140,82 +116,75 @@ async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> dic
                 422, "Missing part", "the multipart body needs a 'depth' part (16-bit PNG)"
             )
         mask = await _read_part(form, "mask", settings.max_upload_bytes)
-        text = form.get("detection")
+        text = await _read_part(form, "detection", settings.max_upload_bytes)
         if text is None:
             raise ServiceProblem(
                 422, "Missing part", "the multipart body needs a 'detection' part (JSON)"
             )
-        if isinstance(text, UploadFile):
-            text = (await text.read(settings.max_upload_bytes + 1)).decode(
-                "utf-8", errors="replace"
-            )
-        spec = _parse_spec(str(text))
+        job: tuple[Any, ...] = (
+            answer_multipart,
+            text.decode("utf-8", errors="replace"),
+            depth,
+            mask,
+            config,
+            limits,
+        )
     elif ctype == "application/json":
-        body = await request.body()
-        try:
-            full = DetectionJSON.model_validate_json(body)
-        except ValidationError as exc:
-            raise _spec_problem(exc) from None
-        depth = b64decode(full.depth_png_base64, "depth_png_base64")
-        mask = b64decode(full.mask_png_base64, "mask_png_base64") if full.mask_png_base64 else None
-        spec = full
+        job = (answer_json, await request.body(), config, limits)
     else:
         raise ServiceProblem(
             415,
             "Unsupported media type",
             f"send multipart/form-data or application/json, not {ctype or 'no content type'}",
         )
-    result = await _in_thread(
-        request,
-        settings,
-        run_detection,
-        kb,
-        spec,
-        depth,
-        mask,
-        settings.reasoner_config(),
-        _limits(settings),
-    )
-    request.app.state.metrics.detection(result["corrected"])
-    return result
+    answer = await _compute(request, settings, kb, *job)
+    if answer.corrected is not None:
+        request.app.state.metrics.detection(answer.corrected)
+    return Response(answer.body, status_code=answer.status, media_type=answer.media_type)
 
 
-def _run_batch(kb: KnowledgeBase, batch: BatchIn, settings: Settings) -> dict[str, Any]:
-    results = []
-    config, limits = settings.reasoner_config(), _limits(settings)
-    for i, det in enumerate(batch.detections):
-        try:
-            depth = b64decode(det.depth_png_base64, "depth_png_base64")
-            mask = (
-                b64decode(det.mask_png_base64, "mask_png_base64") if det.mask_png_base64 else None
-            )
-            results.append(
-                {"index": i, "result": run_detection(kb, det, depth, mask, config, limits)}
-            )
-        except FitMeasureError as exc:
-            results.append({"index": i, "problem": json.loads(bytes(problem_for(exc).body))})
-    return {"results": results}
+async def _compute(
+    request: Request, settings: Settings, kb: KnowledgeBase, fn: Any, *args: Any
+) -> Answer:
+    """``fn(kb, *args)`` in the compute pool (or a thread), within the time budget."""
+    compute = request.app.state.compute
+    if compute is None:
+        answer: Answer = await _in_thread(request, settings, fn, kb, *args)
+        return answer
+    try:
+        generation = request.app.state.kb.generation
+        return await asyncio.wait_for(
+            compute.run(kb, generation, fn, *args), settings.request_timeout_s
+        )
+    except TimeoutError:
+        raise ServiceProblem(
+            503,
+            "Time budget exceeded",
+            f"the request took longer than {settings.request_timeout_s} s",
+        ) from None
 
 
 @router.post(
     "/detections/batch",
     summary="Validate many detections in one request (JSON, base64 PNGs)",
     response_model=BatchOut,
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {"application/json": {"schema": {"$ref": "#/components/schemas/BatchIn"}}},
+        }
+    },
     responses={413: {"description": "Too many detections"}, 422: {"description": "Invalid batch"}},
 )
-async def post_batch(
-    request: Request, batch: BatchIn, kb: KB, settings: SettingsDep
-) -> dict[str, Any]:
-    if len(batch.detections) > settings.max_batch:
-        raise InputTooLarge(
-            f"the batch has {len(batch.detections)} detections, "
-            f"more than the limit {settings.max_batch}"
-        )
-    out = await _in_thread(request, settings, _run_batch, kb, batch, settings)
-    for item in out["results"]:
-        if "result" in item:
-            request.app.state.metrics.detection(item["result"]["corrected"])
-    return out
+async def post_batch(request: Request, kb: KB, settings: SettingsDep) -> Response:
+    if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
+        raise ServiceProblem(415, "Unsupported media type", "send application/json")
+    body = await request.body()
+    config, limits = settings.reasoner_config(), _limits(settings)
+    answer = await _compute(
+        request, settings, kb, answer_batch, body, config, limits, settings.max_batch
+    )
+    return Response(answer.body, status_code=answer.status, media_type=answer.media_type)
 
 
 @router.get(

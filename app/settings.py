@@ -62,7 +62,16 @@ class Settings(BaseSettings):
     max_ranking: int = Field(5000, description="Longest ranking accepted.")
     max_batch: int = Field(256, description="Most detections in one batch request.")
     request_timeout_s: float = Field(10.0, description="Time budget of one request.")
-    workers_threads: int = Field(4, description="Threads for CPU-bound work per process.")
+    workers_threads: int = Field(2, description="Threads for CPU-bound work (SPARQL, batches).")
+    compute_processes: int = Field(
+        1, ge=0, description="Worker processes for detections (0: threads of this process)."
+    )
+    gil_switch_interval_s: float = Field(
+        0.0005,
+        gt=0,
+        description="Python's thread switch interval: the default 5 ms makes the event loop "
+        "wait behind a worker thread's numpy work.",
+    )
 
     # SPARQL endpoint and store
     sparql_update: Literal["off", "key", "open"] = "off"

@@ -177,15 +177,18 @@ class SizeMeasurement:
     height_px: float
 
 
-def feature_mass(
-    feature: Feature, m: SizeMeasurement, codes: tuple[str, ...], th: Thresholds, p: SoftParams
-) -> float:
-    """Probability that the true value of ``feature`` falls in one of the bins ``codes``."""
+def bin_masses(
+    feature: Feature, m: SizeMeasurement, th: Thresholds, p: SoftParams
+) -> dict[str, float]:
+    """For each bin (code) of ``feature``, the probability that the true value lies in it."""
     if feature is Feature.ASPECT_RATIO:
         mu = math.log(max(m.height_px, 1e-9) / max(m.width_px, 1e-9))
         ttw, wtt = math.log(th.ttw_min_ratio), -math.log(th.wtt_min_ratio)
-        spans = {"TTW": (ttw, None), "EQ": (wtt, ttw), "WTT": (None, wtt)}
-        return sum(_mass(*spans[c], mu, p.ratio_sigma) for c in codes)
+        return {
+            "TTW": _mass(ttw, None, mu, p.ratio_sigma),
+            "EQ": _mass(wtt, ttw, mu, p.ratio_sigma),
+            "WTT": _mass(None, wtt, mu, p.ratio_sigma),
+        }
     if feature is Feature.AREA:
         bins, x, sigma = th.area, m.front_area_m2, p.area_sigma
     elif feature is Feature.THICKNESS:
@@ -193,7 +196,15 @@ def feature_mass(
     else:
         bins, x, sigma = th.flatness, m.depth_m, p.depth_sigma
     mu = math.log(max(x, 1e-6))
-    return sum(_mass(*_log_bounds(b), mu, sigma) for b in bins if b.notation in codes)
+    return {b.notation: _mass(*_log_bounds(b), mu, sigma) for b in bins}
+
+
+def feature_mass(
+    feature: Feature, m: SizeMeasurement, codes: tuple[str, ...], th: Thresholds, p: SoftParams
+) -> float:
+    """Probability that the true value of ``feature`` falls in one of the bins ``codes``."""
+    masses = bin_masses(feature, m, th, p)
+    return sum(masses[c] for c in codes)
 
 
 def soft_validate(
@@ -204,20 +215,24 @@ def soft_validate(
     kb: KnowledgeBase,
     params: SoftParams,
 ) -> Validation:
-    """Re-score every entry by the plausibility of the measured size for its class."""
+    """Re-score every entry by the plausibility of the measured size for its class.
+
+    The bins' probabilities are computed once per detection; a class's plausibility is the
+    sum over the bins it admits.
+    """
     observed = observed_for(qualities, features)
+    masses = {f: bin_masses(f, measurement, kb.thresholds, params) for f in features.features}
     penalty: dict[str, float] = {}
     lowered = []
     for label in ranking.classes():
         cls = kb.classes[label]
         nats = 0.0
-        for feature in features.features:
-            mass = feature_mass(
-                feature, measurement, cls.admissible_codes(feature), kb.thresholds, params
-            )
+        for feature, per_bin in masses.items():
+            allowed = cls.admissible.get(feature)
+            mass = 1.0 if allowed is None else sum(per_bin[c] for c in allowed)
             nats -= math.log(max(params.floor, min(1.0, mass)))
         penalty[label] = params.tau * nats
-        if (r := _first_violation(cls, observed)) is not None:
+        if nats > 0 and (r := _first_violation(cls, observed)) is not None:
             lowered.append(r)
     sign = 1.0 if ranking.score_kind is ScoreKind.DISTANCE else -1.0
     rescored = [Entry(e.label, e.score + sign * penalty[e.label]) for e in ranking.entries]

@@ -90,6 +90,9 @@ def test_detection_multipart_is_validated_and_explained(client: httpx.Client) ->
     r = _post(client, depth, spec)
     assert r.status_code == 200, r.text
     body = r.json()
+    from app.schemas import DetectionOut
+
+    DetectionOut.model_validate(body)  # the response is what the OpenAPI schema says
     assert body["qualities"]["area"] == "XS"
     assert body["corrected"] is True
     assert [e["label"] for e in body["ranking"]] == ["mug", "glass"]
