@@ -36,6 +36,8 @@ from reasoner.errors import InvalidInput
 SUPPORT_BAND = 0.3  # bottom fraction of the crop in which a support plane is sought
 SUPPORT_MAX_TILT_DEG = 35.0  # the camera may pitch; the support plane stays near-horizontal
 SUPPORT_MIN_FRACTION = 0.04  # a plane holding fewer points is not a support
+SUPPORT_MIN_BAND_SHARE = 0.3  # a support fills much of the band below the object
+SUPPORT_MIN_WIDTH_RATIO = 0.25  # its inliers spread in both directions of the plane
 SUPPORT_TOL_M = 0.015  # inlier distance to the plane, plus the depth noise term below
 RANSAC_ITERS = 48
 SUPPORT_SCORE_POINTS = 1500  # points that score each plane hypothesis
@@ -246,6 +248,16 @@ def _support_plane(
     zin = pts[inl, 2]
     spread = float(np.percentile(zin, 90) - np.percentile(zin, 10))
     if spread < max(0.15, 6.0 * sigma):
+        return None
+    # ... and covers an area, not a line: a plane through one edge of an upright face has
+    # inliers only along that edge
+    band_inl = inl[band]
+    if band_inl.mean() < SUPPORT_MIN_BAND_SHARE:
+        return None
+    flat = pts[inl] - pts[inl].mean(axis=0)
+    flat -= np.outer(flat @ n, n)
+    spreads = np.sqrt(np.linalg.eigvalsh(np.cov(flat.T))[1:])  # in-plane, smaller first
+    if spreads[0] < SUPPORT_MIN_WIDTH_RATIO * spreads[1]:
         return None
     # what stands on the plane is above it (y points down in the camera frame)
     up = -n if n[1] > 0 else n
