@@ -23,6 +23,10 @@ ontology_app = typer.Typer(help="Build and check size ontologies.", no_args_is_h
 app.add_typer(ontology_app, name="ontology")
 plot_app = typer.Typer(help="Figures as PNG or SVG (by the file's suffix).", no_args_is_help=True)
 app.add_typer(plot_app, name="plot")
+matcher_app = typer.Typer(
+    help="The optional image matcher (needs the 'matcher' extra).", no_args_is_help=True
+)
+app.add_typer(matcher_app, name="matcher")
 
 
 def _fail(message: str, code: int = 1) -> None:
@@ -597,6 +601,130 @@ def detect(
         _fail(f"cannot reach {server}: {exc}")
         return
     typer.echo(json.dumps(answer, indent=2))
+
+
+def _matcher(model: Path | None, backbone: str, backbone_checkpoint: Path | None) -> Any:
+    from perception.matcher import Matcher
+
+    if model is not None:
+        return Matcher.from_checkpoint(model)
+    return Matcher.baseline(backbone_checkpoint, backbone)
+
+
+SupportDirs = Annotated[
+    list[Path], typer.Option("--support-dir", help="Support images, one folder per class.")
+]
+
+
+@matcher_app.command("rank")
+def matcher_rank(
+    images: Annotated[list[Path], typer.Argument(help="Images to rank.")],
+    support_dir: SupportDirs,
+    model: Annotated[Path | None, typer.Option(help="A trained N-net/K-net checkpoint.")] = None,
+    backbone: Annotated[
+        str, typer.Option(help="efficientnet-lite0 or resnet50.")
+    ] = "efficientnet-lite0",
+    backbone_checkpoint: Annotated[Path | None, typer.Option(help="ResNet-50 weights.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="JSON lines.")] = False,
+) -> None:
+    """Rank each image against every support image (L2 distance, best first)."""
+    from perception.matcher import SupportSet, dump_rankings, load_rgb
+
+    try:
+        m = _matcher(model, backbone, backbone_checkpoint)
+        support = SupportSet.from_dirs(support_dir)
+        emb = m.support_embeddings(support)
+        rankings = m.rank([load_rgb(p) for p in images], support, emb)
+    except FitMeasureError as exc:
+        _fail(str(exc))
+        return
+    if as_json:
+        typer.echo(dump_rankings(images, rankings))
+        return
+    for img, r in zip(images, rankings, strict=True):
+        top = ", ".join(f"{e['label']} {e['score']:.3f}" for e in r[:5])
+        typer.echo(f"{img}: {top}")
+
+
+@matcher_app.command("eval")
+def matcher_eval(
+    query_dir: Annotated[Path, typer.Argument(help="Labelled query images, one folder per class.")],
+    support_dir: SupportDirs,
+    model: Annotated[Path | None, typer.Option(help="A trained N-net/K-net checkpoint.")] = None,
+    backbone: Annotated[
+        str, typer.Option(help="efficientnet-lite0 or resnet50.")
+    ] = "efficientnet-lite0",
+    backbone_checkpoint: Annotated[Path | None, typer.Option(help="ResNet-50 weights.")] = None,
+) -> None:
+    """Top-1 and top-5 accuracy by class of the matcher on labelled query images."""
+    from perception.matcher import SupportSet, image_folder, load_rgb, topk_by_class
+
+    try:
+        m = _matcher(model, backbone, backbone_checkpoint)
+        support = SupportSet.from_dirs(support_dir)
+        emb = m.support_embeddings(support)
+        paths, labels = image_folder(query_dir)
+        rankings = m.rank([load_rgb(p) for p in paths], support, emb)
+    except FitMeasureError as exc:
+        _fail(str(exc))
+        return
+    typer.echo(
+        f"{m.name}: {len(paths)} queries, {len(support.paths)} support images: "
+        f"top-1 {topk_by_class(rankings, labels, 1):.3f}, "
+        f"top-5 {topk_by_class(rankings, labels, 5):.3f}"
+    )
+
+
+@matcher_app.command("train")
+def matcher_train(
+    support_dir: SupportDirs,
+    train_dir: Annotated[
+        Path, typer.Option(help="Robot images for training, one folder per class.")
+    ],
+    val_dir: Annotated[Path, typer.Option(help="Robot images for validation.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Checkpoint to write.")] = Path(
+        "matcher.pt"
+    ),
+    kind: Annotated[str, typer.Option(help="knet or nnet.")] = "knet",
+    epochs: Annotated[int, typer.Option(help="Most epochs.")] = 30,
+    patience: Annotated[int, typer.Option(help="Early stopping patience (epochs).")] = 5,
+    batch_size: Annotated[int, typer.Option(help="Triplets per batch.")] = 16,
+    lr: Annotated[float, typer.Option(help="Adam learning rate.")] = 1e-4,
+    image_size: Annotated[int, typer.Option(help="Input size in pixels.")] = 224,
+) -> None:
+    """Train N-net or K-net with triplets (most similar positive, hardest negative)."""
+    from perception.nets import EpochReport, TrainConfig, train
+
+    cfg = TrainConfig(
+        kind=kind,
+        epochs=epochs,
+        patience=patience,
+        batch_size=batch_size,
+        lr=lr,
+        image_size=image_size,
+    )
+
+    with typer.progressbar(length=epochs, label=f"training {kind}", file=sys.stderr) as bar:
+
+        def report(r: EpochReport) -> None:
+            bar.update(1)
+            mark = " *" if r.improved else ""
+            typer.echo(
+                f"\nepoch {r.epoch}: train loss {r.train_loss:.4f}, val loss {r.val_loss:.4f}, "
+                f"{r.seconds:.1f} s{mark}",
+                err=True,
+            )
+
+        try:
+            reports = train(support_dir, train_dir, val_dir, out, cfg, report)
+        except FitMeasureError as exc:
+            _fail(str(exc))
+            return
+    best = min(reports, key=lambda r: r.val_loss)
+    total = sum(r.seconds for r in reports)
+    typer.echo(
+        f"wrote {out}: best epoch {best.epoch} (val loss {best.val_loss:.4f}), {total:.0f} s"
+    )
 
 
 def main() -> None:

@@ -26,6 +26,22 @@ from reasoner.validate import SizeMeasurement
 class Limits:
     max_pixels: int
     max_ranking: int
+    matcher_support_dirs: tuple[str, ...] = ()
+    matcher_model: str | None = None
+
+
+def rank_rgb(rgb_png: bytes, limits: Limits) -> Ranking:
+    """The configured matcher's ranking of an RGB crop (loads the matcher on first use)."""
+    if not limits.matcher_support_dirs:
+        raise InvalidInput(
+            "this service has no image matcher: send a ranking, or configure "
+            "FITMEASURE_MATCHER_SUPPORT_DIRS"
+        )
+    from perception.matcher import cached_matcher, load_rgb
+
+    matcher, support, emb = cached_matcher(limits.matcher_model, limits.matcher_support_dirs)
+    ranking = matcher.rank([load_rgb(rgb_png)], support, emb)[0]
+    return Ranking.of(((str(e["label"]), float(e["score"])) for e in ranking), "distance")  # type: ignore[arg-type]
 
 
 def b64decode(text: str, what: str) -> bytes:
@@ -61,13 +77,19 @@ def run_detection(
     mask_png: bytes | None,
     defaults: ReasonerConfig,
     limits: Limits,
+    rgb_png: bytes | None = None,
 ) -> dict[str, Any]:
     """The response body of ``POST /v1/detections`` for one detection."""
-    if len(spec.ranking) > limits.max_ranking:
+    if spec.ranking is None:
+        if rgb_png is None:
+            raise InvalidInput("send a ranking, or an rgb crop for the image matcher to rank")
+        ranking = rank_rgb(rgb_png, limits)
+    elif len(spec.ranking) > limits.max_ranking:
         raise InputTooLarge(
             f"the ranking has {len(spec.ranking)} entries, more than the limit {limits.max_ranking}"
         )
-    ranking = Ranking.of(((e.label, e.score) for e in spec.ranking), spec.score_kind)
+    else:
+        ranking = Ranking.of(((e.label, e.score) for e in spec.ranking), spec.score_kind)
     ranking.check_labels(kb.classes)  # fail fast, before decoding anything
     intr = Intrinsics(**spec.intrinsics.model_dump()) if spec.intrinsics else KMI_ASTRA
     depth = decode_depth_png(depth_png, limits.max_pixels)
@@ -147,11 +169,18 @@ def answer_multipart(
     mask_png: bytes | None,
     defaults: ReasonerConfig,
     limits: Limits,
+    rgb: bytes | None = None,
 ) -> Answer:
-    """``POST /v1/detections`` (multipart): the ``detection`` JSON text and the PNG parts."""
+    """``POST /v1/detections`` (multipart): the ``detection`` JSON text and the image parts."""
     return _answer(
         lambda: run_detection(
-            kb, DetectionIn.model_validate_json(spec_text), depth_png, mask_png, defaults, limits
+            kb,
+            DetectionIn.model_validate_json(spec_text),
+            depth_png,
+            mask_png,
+            defaults,
+            limits,
+            rgb,
         )
     )
 
@@ -163,7 +192,8 @@ def answer_json(kb: KnowledgeBase, body: bytes, defaults: ReasonerConfig, limits
         full = DetectionJSON.model_validate_json(body)
         depth = b64decode(full.depth_png_base64, "depth_png_base64")
         mask = b64decode(full.mask_png_base64, "mask_png_base64") if full.mask_png_base64 else None
-        return run_detection(kb, full, depth, mask, defaults, limits)
+        rgb = b64decode(full.rgb_png_base64, "rgb_png_base64") if full.rgb_png_base64 else None
+        return run_detection(kb, full, depth, mask, defaults, limits, rgb)
 
     return _answer(run)
 

@@ -37,6 +37,11 @@ _MULTIPART_SCHEMA = {
     "properties": {
         "depth": {"type": "string", "format": "binary", "description": "16-bit PNG depth crop"},
         "mask": {"type": "string", "format": "binary", "description": "8-bit PNG mask"},
+        "rgb": {
+            "type": "string",
+            "format": "binary",
+            "description": "RGB crop, ranked by the matcher when the detection has no ranking",
+        },
         "detection": {
             "type": "string",
             "description": "JSON of DetectionIn: ranking, score_kind, intrinsics, ...",
@@ -55,7 +60,12 @@ _DETECTION_BODY = {
 
 
 def _limits(settings: Settings) -> Limits:
-    return Limits(max_pixels=settings.max_pixels, max_ranking=settings.max_ranking)
+    return Limits(
+        max_pixels=settings.max_pixels,
+        max_ranking=settings.max_ranking,
+        matcher_support_dirs=tuple(str(p) for p in settings.matcher_support_dirs),
+        matcher_model=str(settings.matcher_model) if settings.matcher_model else None,
+    )
 
 
 async def _in_thread(request: Request, settings: Settings, fn: Any, *args: Any) -> Any:
@@ -104,7 +114,7 @@ async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> Res
     if ctype == "multipart/form-data":
         try:
             form = await request.form(
-                max_files=3, max_fields=3, max_part_size=settings.max_upload_bytes
+                max_files=4, max_fields=4, max_part_size=settings.max_upload_bytes
             )
         except Exception as exc:  # noqa: BLE001 - python-multipart raises several kinds
             raise ServiceProblem(
@@ -116,6 +126,7 @@ async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> Res
                 422, "Missing part", "the multipart body needs a 'depth' part (16-bit PNG)"
             )
         mask = await _read_part(form, "mask", settings.max_upload_bytes)
+        rgb = await _read_part(form, "rgb", settings.max_upload_bytes)
         text = await _read_part(form, "detection", settings.max_upload_bytes)
         if text is None:
             raise ServiceProblem(
@@ -128,6 +139,7 @@ async def post_detection(request: Request, kb: KB, settings: SettingsDep) -> Res
             mask,
             config,
             limits,
+            rgb,
         )
     elif ctype == "application/json":
         job = (answer_json, await request.body(), config, limits)

@@ -51,7 +51,12 @@ class DetectionIn(BaseModel):
     """One detection: the ML ranking and how to read its depth crop."""
 
     model_config = ConfigDict(extra="forbid")
-    ranking: list[RankingEntry] = Field(min_length=1, description="Best first; labels may repeat.")
+    ranking: list[RankingEntry] | None = Field(
+        None,
+        min_length=1,
+        description="Best first; labels may repeat. Leave it out and send an `rgb` crop to have "
+        "the configured image matcher rank it.",
+    )
     score_kind: ScoreKind = ScoreKind.DISTANCE
     intrinsics: IntrinsicsIn | None = Field(None, description="Default: the KMi Astra.")
     depth_scale: float = Field(1000.0, gt=0, le=1e7, description="Depth units per metre.")
@@ -69,6 +74,7 @@ class DetectionJSON(DetectionIn):
 
     depth_png_base64: str = Field(min_length=1, description="16-bit PNG depth crop, base64.")
     mask_png_base64: str | None = Field(None, description="8-bit PNG mask, base64.")
+    rgb_png_base64: str | None = Field(None, description="RGB crop for the matcher, base64.")
 
 
 class BatchIn(BaseModel):

@@ -73,6 +73,14 @@ class Settings(BaseSettings):
         "wait behind a worker thread's numpy work.",
     )
 
+    # the optional image matcher (rankings for `rgb` crops)
+    matcher_support_dirs: list[Path] = Field(
+        default_factory=list, description="Support images, one folder per class."
+    )
+    matcher_model: Path | None = Field(
+        None, description="N-net/K-net checkpoint (default: baseline)."
+    )
+
     # SPARQL endpoint and store
     sparql_update: Literal["off", "key", "open"] = "off"
     api_key: str | None = None

@@ -35,16 +35,26 @@ def free_port() -> int:
 
 def median_detection(bench: Path) -> tuple[bytes, dict[str, object]]:
     rows = [json.loads(line) for line in (bench / "detections.jsonl").read_text().splitlines()]
-    rows.sort(key=lambda r: (r["crop_xyxy"][2] - r["crop_xyxy"][0]) * (r["crop_xyxy"][3] - r["crop_xyxy"][1]))
+    rows.sort(
+        key=lambda r: (
+            (r["crop_xyxy"][2] - r["crop_xyxy"][0]) * (r["crop_xyxy"][3] - r["crop_xyxy"][1])
+        )
+    )
     r = rows[len(rows) // 2]
-    spec = {k: r[k] for k in ("ranking", "score_kind", "intrinsics", "depth_scale", "crop_xyxy", "region")}
+    spec = {
+        k: r[k]
+        for k in ("ranking", "score_kind", "intrinsics", "depth_scale", "crop_xyxy", "region")
+    }
     x0, y0, x1, y1 = r["crop_xyxy"]
-    print(f"median crop: detection {r['id']}, {x1 - x0}x{y1 - y0} px, {len(r['ranking'])} ranking entries")
+    n = len(r["ranking"])
+    print(f"median crop: detection {r['id']}, {x1 - x0}x{y1 - y0} px, {n} ranking entries")
     return (bench / r["depth"]).read_bytes(), spec
 
 
 def start(cmd: list[str], port: int, env: dict[str, str]) -> subprocess.Popen[bytes]:
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT
+    )
     deadline = time.time() + 60
     while time.time() < deadline:
         try:
@@ -58,7 +68,9 @@ def start(cmd: list[str], port: int, env: dict[str, str]) -> subprocess.Popen[by
     raise RuntimeError("server did not start")
 
 
-async def load(url: str, depth: bytes, spec: dict[str, object], n: int, conc: int) -> dict[str, float]:
+async def load(
+    url: str, depth: bytes, spec: dict[str, object], n: int, conc: int
+) -> dict[str, float]:
     latencies: list[float] = []
     errors = 0
     payload = json.dumps(spec)
@@ -77,7 +89,11 @@ async def load(url: str, depth: bytes, spec: dict[str, object], n: int, conc: in
                     return
                 t0 = time.perf_counter()
                 try:
-                    r = await client.post(url, files={"depth": ("d.png", depth, "image/png")}, data={"detection": payload})
+                    r = await client.post(
+                        url,
+                        files={"depth": ("d.png", depth, "image/png")},
+                        data={"detection": payload},
+                    )
                     if r.status_code != 200:
                         errors += 1
                 except httpx.HTTPError:
@@ -85,7 +101,9 @@ async def load(url: str, depth: bytes, spec: dict[str, object], n: int, conc: in
                 latencies.append(time.perf_counter() - t0)
 
         for _ in range(20):  # warm-up
-            await client.post(url, files={"depth": ("d.png", depth, "image/png")}, data={"detection": payload})
+            await client.post(
+                url, files={"depth": ("d.png", depth, "image/png")}, data={"detection": payload}
+            )
         t0 = time.perf_counter()
         await asyncio.gather(*(worker() for _ in range(conc)))
         wall = time.perf_counter() - t0
@@ -105,17 +123,40 @@ def main() -> None:
     parser.add_argument("--bench", type=Path, default=BENCH)
     args = parser.parse_args()
     depth, spec = median_detection(args.bench)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "FITMEASURE_WATCH_ONTOLOGY": "false"}
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "OPENBLAS_NUM_THREADS": "1",
+        "FITMEASURE_WATCH_ONTOLOGY": "false",
+    }
     bin_dir = Path(sys.executable).parent
     results = {}
     for name, cmd in (
-        ("trivial", [str(bin_dir / "uvicorn"), "--app-dir", str(ROOT / "benchmarks"), "trivial_app:app", "--log-level", "warning"]),
+        (
+            "trivial",
+            [
+                str(bin_dir / "uvicorn"),
+                "--app-dir",
+                str(ROOT / "benchmarks"),
+                "trivial_app:app",
+                "--log-level",
+                "warning",
+            ],
+        ),
         ("detection", [str(bin_dir / "fitmeasure"), "serve", "--log-level", "warning"]),
     ):
         port = free_port()
         proc = start([*cmd, "--host", "127.0.0.1", "--port", str(port)], port, env)
         try:
-            res = asyncio.run(load(f"http://127.0.0.1:{port}/v1/detections", depth, spec, args.requests, args.concurrency))
+            res = asyncio.run(
+                load(
+                    f"http://127.0.0.1:{port}/v1/detections",
+                    depth,
+                    spec,
+                    args.requests,
+                    args.concurrency,
+                )
+            )
         finally:
             proc.terminate()
             proc.wait(10)

@@ -197,3 +197,50 @@ def test_openapi_docs(client: httpx.Client) -> None:
     schema = client.get("/openapi.json").json()
     body = schema["paths"]["/v1/detections"]["post"]["requestBody"]["content"]
     assert set(body) == {"multipart/form-data", "application/json"}
+
+
+def test_missing_ranking_without_matcher_is_a_422(client: httpx.Client) -> None:
+    depth, spec = _box_detection()
+    del spec["ranking"]
+    _problem(_post(client, depth, spec), 422, "send a ranking")
+    r = client.post(
+        "/v1/detections",
+        files={"depth": ("d.png", depth, "image/png"), "rgb": ("c.png", _png8(), "image/png")},
+        data={"detection": json.dumps(spec)},
+    )
+    _problem(r, 422, "no image matcher")
+
+
+def test_rgb_crop_is_ranked_by_the_matcher(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("torch", reason="the matcher extra is not installed")
+    from app.main import create_app
+    from app.settings import Settings
+
+    colours = {"mug": (200, 30, 30), "rubbish_bin": (30, 30, 200)}
+    for label, colour in colours.items():
+        for i in range(2):
+            arr = np.full((64, 64, 3), 240, np.uint8)
+            arr[10 + i : 54, 16:48] = colour
+            (tmp_path / label).mkdir(exist_ok=True)
+            Image.fromarray(arr).save(tmp_path / label / f"{i}.png")
+    query = io.BytesIO()
+    arr = np.full((64, 64, 3), 240, np.uint8)
+    arr[12:50, 18:46] = colours["mug"]
+    Image.fromarray(arr).save(query, format="PNG")
+    settings = Settings(watch_ontology=False, matcher_support_dirs=[tmp_path])
+    with LiveServer(create_app(settings)) as server:
+        depth, spec = _box_detection(selection="never")
+        del spec["ranking"]
+        r = httpx.post(
+            f"{server.url}/v1/detections",
+            files={
+                "depth": ("d.png", depth, "image/png"),
+                "rgb": ("c.png", query.getvalue(), "image/png"),
+            },
+            data={"detection": json.dumps(spec)},
+            timeout=120,
+        )
+    assert r.status_code == 200, r.text
+    ranking = r.json()["ranking"]
+    assert len(ranking) == 4 and {e["label"] for e in ranking} == set(colours)
+    assert ranking[0]["label"] == "mug"
