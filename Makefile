@@ -54,3 +54,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/reasoner.py
 
 clean:
+
+# W3C SPARQL 1.1 suites against the live endpoint and an Oxigraph server (needs npm).
+conformance: $(STAMP)
+	$(BIN)/python benchmarks/conformance.py

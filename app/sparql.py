@@ -196,6 +196,7 @@ async def _query(
         _limits(settings),
         params.get("default-graph-uri"),
         params.get("named-graph-uri"),
+        _base(request),
     )
     offer = _GRAPH_OFFER if kind == "graph" else _RESULT_OFFER
     media = choose(request.headers.get("accept"), offer)
@@ -234,7 +235,14 @@ async def _forward_query(
     return Response(r.content, media_type=r.headers.get("content-type"))
 
 
-async def _update(request: Request, settings: Settings, text: str) -> Response:
+def _base(request: Request) -> str:
+    """The service's base IRI for relative IRIs in requests: the endpoint itself."""
+    return str(request.url.replace(query=""))
+
+
+async def _update(
+    request: Request, settings: Settings, text: str, params: dict[str, list[str]]
+) -> Response:
     _authorise_update(request, settings)
     check_allowed(text)
     holder = _holder(request)
@@ -250,7 +258,16 @@ async def _update(request: Request, settings: Settings, text: str) -> Response:
             ) from None
         await anyio.to_thread.run_sync(request.app.state.refresh_remote)
         return Response(status_code=204)
-    await _run(request, settings, run_update, holder.kb.store, text)
+    await _run(
+        request,
+        settings,
+        run_update,
+        holder.kb.store,
+        text,
+        _base(request),
+        params.get("using-graph-uri"),
+        params.get("using-named-graph-uri"),
+    )
     await anyio.to_thread.run_sync(holder.refresh_from_store)
     return Response(status_code=204)
 
@@ -314,14 +331,14 @@ async def sparql_post(request: Request, settings: SettingsDep) -> Response:
             raise ServiceProblem(400, "Bad request", "send exactly one of 'query' and 'update'")
         if query is not None:
             return await _query(request, settings, query, params)
-        return await _update(request, settings, update or "")
+        return await _update(request, settings, update or "", params)
     if media in ("application/sparql-query", "application/sparql-update"):
         if "query" in params or "update" in params:
             raise ServiceProblem(400, "Bad request", "the operation is in the body, not the URL")
         text = (await request.body()).decode("utf-8", errors="replace")
         if media == "application/sparql-query":
             return await _query(request, settings, text, params)
-        return await _update(request, settings, text)
+        return await _update(request, settings, text, params)
     raise ServiceProblem(
         415,
         "Unsupported media type",

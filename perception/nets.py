@@ -180,7 +180,7 @@ def train(
             loss = _loss(net, batch, cfg)
             loss.backward()
             opt.step()
-            total += float(loss) * len(batch[0])
+            total += loss.item() * len(batch[0])
         net.train(False)
         with torch.inference_mode():
             val = sum(

@@ -32,7 +32,7 @@ class QueryTooExpensive(FitMeasureError):
 
 
 class QuerySyntaxError(InvalidInput):
-    """The text is not SPARQL."""
+    """The text is not SPARQL, or the protocol request contradicts it (HTTP 400)."""
 
 
 _ESCAPE = re.compile(r"\\u([0-9A-Fa-f]{4})|\\U([0-9A-Fa-f]{8})")
@@ -59,6 +59,47 @@ def forbidden_operations(text: str) -> list[str]:
 
     clean = _NOISE.sub(" ", _ESCAPE.sub(unescape, text))
     return sorted({m.group(1).upper() for m in _KEYWORD.finditer(clean)})
+
+
+# every token that matters for finding an update's WHERE clauses, with its position
+_TOKEN = re.compile(
+    r'(?P<skip>"""(?:[^"\\]|\\.|"(?!""))*"""|\'\'\'(?:[^\'\\]|\\.|\'(?!\'\'))*\'\'\''
+    r'|"(?:[^"\\\n]|\\.)*"|\'(?:[^\'\\\n]|\\.)*\'|<[^<>"{}|^`\\\s]*>|#[^\n]*)'
+    r"|(?P<brace>[{}])|(?P<word>[A-Za-z_][\w-]*)",
+)
+
+
+def with_using(update: str, using: list[str], using_named: list[str]) -> str:
+    """``update`` with the protocol's ``using-graph-uri``/``using-named-graph-uri`` applied.
+
+    The SPARQL 1.1 Protocol gives them the meaning of USING / USING NAMED clauses on every
+    DELETE/INSERT ... WHERE operation, and forbids them with an update that has its own USING
+    or WITH clauses (then: :class:`QuerySyntaxError`, HTTP 400).
+    """
+    if not using and not using_named:
+        return update
+    clauses = "".join(f"USING <{parse_graph_names([g])[0].value}> " for g in using)
+    clauses += "".join(f"USING NAMED <{parse_graph_names([g])[0].value}> " for g in using_named)
+    out, last, depth, previous = [], 0, 0, ""
+    for m in _TOKEN.finditer(update):
+        if m.group("skip"):
+            continue
+        token = m.group("brace") or m.group("word")
+        if token == "{":
+            depth += 1
+        elif token == "}":
+            depth -= 1
+        elif depth == 0 and token.upper() in ("USING", "WITH"):
+            raise QuerySyntaxError(
+                "the request gives using-graph-uri/using-named-graph-uri and the update has "
+                f"its own {token.upper()} clause"
+            )
+        elif depth == 0 and token.upper() == "WHERE" and previous == "}":
+            out += [update[last : m.start()], clauses]
+            last = m.start()
+        if depth == 0:
+            previous = token
+    return "".join([*out, update[last:]])
 
 
 def check_allowed(text: str) -> None:
@@ -226,11 +267,12 @@ def run_query(
     limits: Limits,
     default_graphs: list[str] | None = None,
     named_graphs: list[str] | None = None,
+    base_iri: str | None = None,
 ) -> tuple[str, object]:
     """Evaluate ``text``; returns its kind (solutions/boolean/graph) and collected results."""
     check_allowed(text)
     started = time.monotonic()
-    kwargs: dict[str, object] = {}
+    kwargs: dict[str, object] = {"base_iri": base_iri}
     if default_graphs:
         kwargs["default_graph"] = parse_graph_names(default_graphs)
     if named_graphs:
@@ -265,10 +307,17 @@ def serialise(kind: str, payload: object, media: str) -> bytes:
     return write_solutions(variables, rows, fmt)
 
 
-def run_update(store: ox.Store, text: str) -> None:
+def run_update(
+    store: ox.Store,
+    text: str,
+    base_iri: str | None = None,
+    using: list[str] | None = None,
+    using_named: list[str] | None = None,
+) -> None:
     check_allowed(text)
+    text = with_using(text, using or [], using_named or [])
     try:
-        store.update(text)
+        store.update(text, base_iri=base_iri)
     except SyntaxError as exc:
         raise QuerySyntaxError(f"SPARQL syntax error: {exc}") from None
     except OSError as exc:

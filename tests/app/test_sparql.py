@@ -199,3 +199,32 @@ def test_open_updates_refuse_a_public_bind() -> None:
 
     with pytest.raises(RuntimeError, match="loopback"):
         asyncio.run(start())
+
+
+def test_protocol_dataset_and_base_for_updates(keyed: LiveServer) -> None:
+    url = f"{keyed.url}/sparql"
+    auth = {"Authorization": "Bearer s3cret", "Content-Type": "application/sparql-update"}
+    load = "INSERT DATA { GRAPH <urn:g:1> { <urn:x:a> <urn:x:p> 7 } }"
+    assert httpx.post(url, content=load, headers=auth).status_code == 204
+    copy = "INSERT { <urn:x:copy> <urn:x:p> ?o } WHERE { ?s <urn:x:p> ?o }"
+    r = httpx.post(url, params={"using-graph-uri": "urn:g:1"}, content=copy, headers=auth)
+    assert r.status_code == 204, r.text
+    ask = httpx.get(url, params={"query": "ASK { <urn:x:copy> <urn:x:p> 7 }"}).json()
+    assert ask["boolean"] is True
+    conflict = "WITH <urn:g:1> INSERT { <urn:x:b> <urn:x:p> 1 } WHERE {}"
+    r = httpx.post(url, params={"using-graph-uri": "urn:g:1"}, content=conflict, headers=auth)
+    assert r.status_code == 400 and "WITH" in r.json()["detail"]
+    relative = "INSERT DATA { <rel> <urn:x:p> 1 }"
+    assert httpx.post(url, content=relative, headers=auth).status_code == 204
+    resolved = f"{keyed.url}/rel"  # relative IRIs resolve against the endpoint's URL
+    q = httpx.get(url, params={"query": f"ASK {{ <{resolved}> ?p ?o }}"})
+    assert q.json()["boolean"] is True
+
+
+def test_with_using_rewrites_only_modify_operations() -> None:
+    from reasoner.sparql_results import with_using
+
+    text = 'DELETE WHERE { ?s ?p "WHERE" } ; INSERT { ?s ?p 1 } WHERE { ?s ?p 2 }'
+    out = with_using(text, ["urn:g"], ["urn:n"])
+    assert out.count("USING <urn:g>") == 1 and "USING NAMED <urn:n> WHERE { ?s ?p 2 }" in out
+    assert out.startswith('DELETE WHERE { ?s ?p "WHERE" }')
