@@ -103,6 +103,12 @@ def main() -> None:
     parser.add_argument("--paper-max-points", type=int, default=8000)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--limit", type=int, default=None, help="Only the first N detections.")
+    parser.add_argument(
+        "--paper-large",
+        type=int,
+        default=0,
+        help="Also time the paper's pipeline on this many larger crops (10k-60k points; slow).",
+    )
     args = parser.parse_args()
     dets = list(read_jsonl(args.bench))[: args.limit]
     small = [d for d in dets if points(d) <= args.paper_max_points]
@@ -123,6 +129,18 @@ def main() -> None:
         f"total time {sum(r[3] for r in paper) / sum(r[3] for r in default_small):.0f}x lower"
     )
     summarise("default, all crops", dets, [run_one((d, "default")) for d in dets])
+
+    if args.paper_large:
+        sized = sorted(((points(d), d) for d in dets), key=lambda t: t[0])
+        picks = [d for n, d in sized if 10_000 <= n <= 60_000]
+        step = max(1, len(picks) // args.paper_large)
+        print("\nthe paper's pipeline on larger crops (one process):")
+        for d in picks[::step][: args.paper_large]:
+            _, _, _, t_paper, n = run_one((d, "paper"))
+            _, _, _, t_ours, _ = run_one((d, "default"))
+            print(
+                f"  {n} points: paper {t_paper:.2f} s, default {t_ours * 1e3:.2f} ms ({t_paper / t_ours:.0f}x)"
+            )
 
     print("\nscaling of the default on synthetic noisy crops (one core):")
     rng = np.random.default_rng(0)
