@@ -138,9 +138,9 @@ def main() -> None:
         for d in picks[::step][: args.paper_large]:
             _, _, _, t_paper, n = run_one((d, "paper"))
             _, _, _, t_ours, _ = run_one((d, "default"))
-            print(
-                f"  {n} points: paper {t_paper:.2f} s, default {t_ours * 1e3:.2f} ms ({t_paper / t_ours:.0f}x)"
-            )
+            ratio = t_paper / t_ours
+            ms = t_ours * 1e3
+            print(f"  {n} points: paper {t_paper:.2f} s, default {ms:.2f} ms ({ratio:.0f}x)")
 
     print("\nscaling of the default on synthetic noisy crops (one core):")
     rng = np.random.default_rng(0)
