@@ -123,3 +123,16 @@ def test_an_edited_threshold_changes_quantisation(tmp_path, kb: KnowledgeBase) -
         True,
         AspectRatio.EQ,
     )
+
+
+def test_scaled_area_thresholds_are_written_to_the_ontology(kb: KnowledgeBase) -> None:
+    import pyoxigraph as ox
+
+    from ontology import KMI_ONTOLOGY
+    from reasoner.ontology_edit import scale_area_thresholds
+
+    scaled = scale_area_thresholds(KMI_ONTOLOGY.read_text(), 2.0)
+    other = KnowledgeBase.from_bytes(scaled.encode(), ox.RdfFormat.TURTLE)
+    assert [b.upper for b in other.thresholds.area[:-1]] == [0.014, 0.1, 0.7, 1.58]
+    assert other.thresholds.thickness == kb.thresholds.thickness
+    assert other.plausible_set({}) == kb.plausible_set({})
