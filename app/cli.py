@@ -603,12 +603,18 @@ def detect(
     typer.echo(json.dumps(answer, indent=2))
 
 
-def _matcher(model: Path | None, backbone: str, backbone_checkpoint: Path | None) -> Any:
-    from perception.matcher import Matcher
+def _matcher(
+    model: Path | None, backbone: str, backbone_checkpoint: Path | None, support_dirs: list[Path]
+) -> Any:
+    """The matcher, its support set and the set's (cached) embeddings."""
+    from perception.matcher import Matcher, SupportSet
 
     if model is not None:
-        return Matcher.from_checkpoint(model)
-    return Matcher.baseline(backbone_checkpoint, backbone)
+        m = Matcher.from_checkpoint(model)
+    else:
+        m = Matcher.baseline(backbone_checkpoint, backbone)
+    support = SupportSet.from_dirs(support_dirs)
+    return m, support, m.support_embeddings(support)
 
 
 SupportDirs = Annotated[
@@ -628,12 +634,10 @@ def matcher_rank(
     as_json: Annotated[bool, typer.Option("--json", help="JSON lines.")] = False,
 ) -> None:
     """Rank each image against every support image (L2 distance, best first)."""
-    from perception.matcher import SupportSet, dump_rankings, load_rgb
+    from perception.matcher import dump_rankings, load_rgb
 
     try:
-        m = _matcher(model, backbone, backbone_checkpoint)
-        support = SupportSet.from_dirs(support_dir)
-        emb = m.support_embeddings(support)
+        m, support, emb = _matcher(model, backbone, backbone_checkpoint, support_dir)
         rankings = m.rank([load_rgb(p) for p in images], support, emb)
     except FitMeasureError as exc:
         _fail(str(exc))
@@ -657,12 +661,10 @@ def matcher_eval(
     backbone_checkpoint: Annotated[Path | None, typer.Option(help="ResNet-50 weights.")] = None,
 ) -> None:
     """Top-1 and top-5 accuracy by class of the matcher on labelled query images."""
-    from perception.matcher import SupportSet, image_folder, load_rgb, topk_by_class
+    from perception.matcher import image_folder, load_rgb, topk_by_class
 
     try:
-        m = _matcher(model, backbone, backbone_checkpoint)
-        support = SupportSet.from_dirs(support_dir)
-        emb = m.support_embeddings(support)
+        m, support, emb = _matcher(model, backbone, backbone_checkpoint, support_dir)
         paths, labels = image_folder(query_dir)
         rankings = m.rank([load_rgb(p) for p in paths], support, emb)
     except FitMeasureError as exc:

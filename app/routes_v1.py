@@ -68,6 +68,12 @@ def _limits(settings: Settings) -> Limits:
     )
 
 
+def _over_budget(settings: Settings) -> ServiceProblem:
+    return ServiceProblem(
+        503, "Time budget exceeded", f"the request took longer than {settings.request_timeout_s} s"
+    )
+
+
 async def _in_thread(request: Request, settings: Settings, fn: Any, *args: Any) -> Any:
     """Run CPU-bound work off the event loop, within the request's time budget."""
     try:
@@ -76,11 +82,7 @@ async def _in_thread(request: Request, settings: Settings, fn: Any, *args: Any) 
                 fn, *args, limiter=request.app.state.limiter, abandon_on_cancel=True
             )
     except TimeoutError:
-        raise ServiceProblem(
-            503,
-            "Time budget exceeded",
-            f"the request took longer than {settings.request_timeout_s} s",
-        ) from None
+        raise _over_budget(settings) from None
 
 
 async def _read_part(form: Any, name: str, limit: int) -> bytes | None:
@@ -169,11 +171,7 @@ async def _compute(
             compute.run(kb, generation, fn, *args), settings.request_timeout_s
         )
     except TimeoutError:
-        raise ServiceProblem(
-            503,
-            "Time budget exceeded",
-            f"the request took longer than {settings.request_timeout_s} s",
-        ) from None
+        raise _over_budget(settings) from None
 
 
 @router.post(
