@@ -244,3 +244,52 @@ def test_rgb_crop_is_ranked_by_the_matcher(tmp_path) -> None:  # type: ignore[no
     ranking = r.json()["ranking"]
     assert len(ranking) == 4 and {e["label"] for e in ranking} == set(colours)
     assert ranking[0]["label"] == "mug"
+
+
+def test_detect_command_and_python_client(live_server: LiveServer, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from typer.testing import CliRunner
+
+    from app.cli import app
+    from app.client import FitMeasureClient, FitMeasureError
+
+    depth, spec = _box_detection()
+    (tmp_path / "d.png").write_bytes(depth)
+    (tmp_path / "r.json").write_text(json.dumps({"ranking": spec["ranking"]}))
+    x0, y0, x1, y1 = spec["crop_xyxy"]  # type: ignore[misc]
+    res = CliRunner().invoke(
+        app,
+        [
+            "detect",
+            str(tmp_path / "d.png"),
+            "--ranking",
+            str(tmp_path / "r.json"),
+            "--server",
+            live_server.url,
+            "--crop",
+            str(x0),
+            str(y0),
+            str(x1),
+            str(y1),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    answer = json.loads(res.output)
+    assert answer["qualities"]["area"] == "XS"
+    with FitMeasureClient(live_server.url) as client:
+        assert client.health()["status"] == "ok"
+        assert "mug" in client.plausible(area="XS", flat=False)
+        with pytest.raises(FitMeasureError) as err:
+            client.detect(b"not a png", spec["ranking"])  # type: ignore[arg-type]
+        assert err.value.status == 422 and "PNG" in err.value.problem["detail"]
+    down = CliRunner().invoke(
+        app,
+        [
+            "detect",
+            str(tmp_path / "d.png"),
+            "--ranking",
+            str(tmp_path / "r.json"),
+            "--server",
+            "http://127.0.0.1:9",
+        ],
+    )
+    assert down.exit_code == 1 and "cannot reach" in down.output
