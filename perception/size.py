@@ -44,6 +44,7 @@ SUPPORT_SCORE_POINTS = 1500  # points that score each plane hypothesis
 LAYER_REL_BIN = 0.01  # depth histogram bin, relative to the median depth (>= 1 cm)
 LAYER_MIN_BIN_FRACTION = 0.0015  # bins below this share of points are gaps (flying pixels)
 LAYER_MIN_FRACTION = 0.05  # layers smaller than this are not the object
+CENTRE_RATIO = 1.5  # a farther layer must explain the centre this much better to win
 EXTENT_PCT = 0.5  # percentile clipping of extents, each side
 ANGLE_STEP_DEG = 6.0  # coarse orientation search step, refined to a sixth of it
 ANGLE_SUBSAMPLE = 500  # points used to search the rectangle's orientation
@@ -322,7 +323,7 @@ def _choose_layer(
     # nearer layers win unless a farther one explains the centre much better
     best = 0
     for i in range(1, len(big)):
-        if scores[i] > 1.5 * scores[best]:
+        if scores[i] > CENTRE_RATIO * scores[best]:
             best = i
     return big[best]
 
