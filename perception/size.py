@@ -467,7 +467,9 @@ def explain_crop(crop: Crop) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]
         flags.append("too_few_points")
     if len(obj) < 3:
         obj = pts
-    pixel_m = float(np.median(obj[:, 2])) / crop.intrinsics.fx
+    # a polygon's edge pixels often read nothing (edge drop-outs): add the half pixel each side
+    # that spans between pixel centres miss; a bbox's edges are background, not the object
+    pixel_m = float(np.median(obj[:, 2])) / crop.intrinsics.fx if crop.region == "polygon" else 0.0
     box = _extents(obj, up, sigma, pixel_m)
     dims = sorted((max(e, 0.0) for e in box.extents), reverse=True)
     d0, d1, d2 = float(dims[0]), float(dims[1]), float(dims[2])
