@@ -45,6 +45,9 @@ LAYER_REL_BIN = 0.01  # depth histogram bin, relative to the median depth (>= 1 
 LAYER_MIN_BIN_FRACTION = 0.0015  # bins below this share of points are gaps (flying pixels)
 LAYER_MIN_FRACTION = 0.05  # layers smaller than this are not the object
 CENTRE_RATIO = 1.5  # a farther layer must explain the centre this much better to win
+BORDER_BAND = 0.04  # the crop's border band, as a share of its size
+BACKGROUND_BORDER_SHARE = 0.5  # a layer holding this share of the band lines the border
+NEARER_MIN_SCORE = 0.5  # a nearer layer must explain this share of the centre to be chosen
 EXTENT_PCT = 0.5  # percentile clipping of extents, each side
 ANGLE_STEP_DEG = 6.0  # coarse orientation search step, refined to a sixth of it
 ANGLE_SUBSAMPLE = 500  # points used to search the rectangle's orientation
@@ -312,6 +315,7 @@ def _choose_layer(
     cols: NDArray[np.intp],
     shape: tuple[int, int],
     n_total: int,
+    background_aware: bool = False,
 ) -> NDArray[np.intp]:
     h, w = shape
     # centrality weight: the object fills the centre of its crop
@@ -325,6 +329,22 @@ def _choose_layer(
     for i in range(1, len(big)):
         if scores[i] > CENTRE_RATIO * scores[best]:
             best = i
+    if background_aware and best > 0:
+        # a layer that lines the crop's border is what lies behind the object (the wall seen
+        # through a lamp or a chair): prefer a nearer layer that does not
+        h_band, w_band = max(1, round(BORDER_BAND * h)), max(1, round(BORDER_BAND * w))
+        on_border = (rows < h_band) | (rows >= h - h_band) | (cols < w_band) | (cols >= w - w_band)
+        border_total = max(1, int(on_border.sum()))
+        share = [float(on_border[g].sum()) / border_total for g in big]
+        if share[best] >= BACKGROUND_BORDER_SHARE:
+            nearer = [
+                i
+                for i in range(best)
+                if share[i] < BACKGROUND_BORDER_SHARE
+                and scores[i] >= NEARER_MIN_SCORE * scores[best]
+            ]
+            if nearer:
+                best = max(nearer, key=lambda i: scores[i])
     return big[best]
 
 
@@ -458,7 +478,9 @@ def explain_crop(crop: Crop) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]
     if len(idx) >= MIN_POINTS:
         layers = _layers(pts[idx, 2], sigma)
         if layers:
-            chosen = _choose_layer(layers, rows[idx], cols[idx], (h, w), len(idx))
+            chosen = _choose_layer(
+                layers, rows[idx], cols[idx], (h, w), len(idx), crop.region == "bbox"
+            )
             if len(layers) > 1:
                 flags.append("background_removed")
             idx = idx[chosen]

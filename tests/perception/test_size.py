@@ -137,3 +137,13 @@ def test_bad_inputs_raise_precise_errors() -> None:
         Intrinsics(0.0, 500.0, 320.0, 240.0, 640, 480)
     with pytest.raises(InvalidInput, match="region"):
         estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="circle")
+
+
+def test_a_see_through_object_is_not_mistaken_for_the_wall_behind() -> None:
+    depth = np.full((120, 120), 3000, np.uint16)  # a wall 3 m away fills the bbox crop
+    depth[8:55, 30:90] = 2000  # a lamp's shade, 2 m away
+    depth[55:120, 56:64] = 2000  # and its pole
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, (260, 180, 380, 300), region="bbox")
+    # the lamp spans 120 x 60 pixels at 2 m: 0.42 x 0.21 m (the wall would give 0.63 x 0.63)
+    assert est.dims_m[0] == pytest.approx(120 * 2.0 / KMI_ASTRA.fy, rel=0.1)
+    assert est.dims_m[1] == pytest.approx(60 * 2.0 / KMI_ASTRA.fx, rel=0.1)
