@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 
 from app.detect import measurement_of
 from perception.camera import KMI_ASTRA, Intrinsics
@@ -17,7 +16,6 @@ from reasoner.errors import FitMeasureError
 from reasoner.kb import KnowledgeBase
 from reasoner.metrics import Scores, score
 from reasoner.pipeline import Outcome, ReasonerConfig, validate_ranking
-from reasoner.qualities import FeatureSet
 from reasoner.selection import Scenario
 
 #: Largest crop decoded in batch runs (the frame of the largest supported sensor).
@@ -128,13 +126,3 @@ def score_outcomes(dets: Sequence[Detection], outcomes: Sequence[Outcome | None]
 
 def ml_scores(dets: Sequence[Detection]) -> Scores:
     return score([d.label or "" for d in dets], [d.ranking.labels() for d in dets])
-
-
-def all_configs(
-    base: ReasonerConfig, features: Iterable[FeatureSet] = tuple(FeatureSet)
-) -> list[tuple[FeatureSet, Scenario, str]]:
-    return [(f, s, m) for f in features for s in Scenario for m in ("hard", "soft")]
-
-
-def is_dataset(path: Path) -> bool:
-    return (path / "detections.jsonl").exists() or path.suffix == ".jsonl"

@@ -199,14 +199,6 @@ def bin_masses(
     return {b.notation: _mass(*_log_bounds(b), mu, sigma) for b in bins}
 
 
-def feature_mass(
-    feature: Feature, m: SizeMeasurement, codes: tuple[str, ...], th: Thresholds, p: SoftParams
-) -> float:
-    """Probability that the true value of ``feature`` falls in one of the bins ``codes``."""
-    masses = bin_masses(feature, m, th, p)
-    return sum(masses[c] for c in codes)
-
-
 def soft_validate(
     ranking: Ranking,
     measurement: SizeMeasurement,
