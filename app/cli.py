@@ -691,7 +691,8 @@ def matcher_train(
     epochs: Annotated[int, typer.Option(help="Most epochs.")] = 30,
     patience: Annotated[int, typer.Option(help="Early stopping patience (epochs).")] = 5,
     batch_size: Annotated[int, typer.Option(help="Triplets per batch.")] = 16,
-    lr: Annotated[float, typer.Option(help="Adam learning rate.")] = 1e-4,
+    lr: Annotated[float, typer.Option(help="Adam learning rate of the two branches.")] = 1e-4,
+    head_lr: Annotated[float, typer.Option(help="K-net: learning rate of the classifier.")] = 1e-3,
     image_size: Annotated[int, typer.Option(help="Input size in pixels.")] = 224,
 ) -> None:
     """Train N-net or K-net with triplets (most similar positive, hardest negative)."""
@@ -703,6 +704,7 @@ def matcher_train(
         patience=patience,
         batch_size=batch_size,
         lr=lr,
+        head_lr=head_lr,
         image_size=image_size,
     )
 

@@ -35,7 +35,8 @@ class TrainConfig:
     epochs: int = 30
     patience: int = 5
     batch_size: int = 16
-    lr: float = 1e-4
+    lr: float = 1e-4  # both branches
+    head_lr: float = 1e-3  # K-net's classifier, which starts from scratch
     margin: float = 0.3
     class_weight: float = 1.0  # K-net: weight of the classification loss
     image_size: int = 224
@@ -86,9 +87,16 @@ class TwoBranch:
         self.kind = kind
         self.head = torch.nn.Linear(backbone.dim, len(classes)) if kind == "knet" else None
 
-    def parameters(self) -> list[Any]:
-        params = list(self.query.parameters()) + list(self.support.parameters())
-        return params + (list(self.head.parameters()) if self.head is not None else [])
+    def param_groups(self, cfg: TrainConfig) -> list[dict[str, Any]]:
+        groups = [
+            {
+                "params": list(self.query.parameters()) + list(self.support.parameters()),
+                "lr": cfg.lr,
+            }
+        ]
+        if self.head is not None:
+            groups.append({"params": list(self.head.parameters()), "lr": cfg.head_lr})
+        return groups
 
     def train(self, mode: bool = True) -> None:
         for m in (self.query, self.support, self.head):
@@ -167,7 +175,7 @@ def train(
     if not tr_t or not va_t:
         raise InvalidInput("no triplets: each class needs support images and other classes")
     net = TwoBranch(base, classes, cfg.kind)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam(net.param_groups(cfg))
     best, stale, reports = math.inf, 0, []
     for epoch in range(1, cfg.epochs + 1):
         t0 = time.perf_counter()
