@@ -32,7 +32,9 @@ SELECT ?label WHERE {
 
 @pytest.fixture(scope="module")
 def keyed() -> Iterator[LiveServer]:
-    settings = Settings(watch_ontology=False, sparql_update="key", api_key="s3cret")
+    settings = Settings(
+        watch_ontology=False, sparql_update="key", api_key="s3cret", sparql_max_results=500
+    )
     with LiveServer(create_app(settings)) as server:
         yield server
 
@@ -228,3 +230,10 @@ def test_with_using_rewrites_only_modify_operations() -> None:
     out = with_using(text, ["urn:g"], ["urn:n"])
     assert out.count("USING <urn:g>") == 1 and "USING NAMED <urn:n> WHERE { ?s ?p 2 }" in out
     assert out.startswith('DELETE WHERE { ?s ?p "WHERE" }')
+
+
+def test_result_cap(keyed: LiveServer) -> None:
+    r = httpx.get(f"{keyed.url}/sparql", params={"query": "SELECT * { ?s ?p ?o }"})
+    assert r.status_code == 503 and "more than 500 rows" in r.json()["detail"]
+    small = httpx.get(f"{keyed.url}/sparql", params={"query": "SELECT * { ?s ?p ?o } LIMIT 10"})
+    assert small.status_code == 200 and len(small.json()["results"]["bindings"]) == 10
