@@ -186,17 +186,24 @@ def _csv_term(t: object) -> str:
     return str(t)
 
 
-def _collect(rows: Iterable[object], limits: Limits, started: float) -> list[object]:
+def _collect(
+    rows: Iterable[object], limits: Limits, started: float
+) -> tuple[list[object], str | None]:
+    """The rows, or why collecting stopped (over the cap or the time budget).
+
+    It does not raise: pyoxigraph's result iterators must be dropped on the thread that made
+    them, and a traceback would carry this one to whoever handles the error.
+    """
     out = []
     for row in rows:
         out.append(row)
         if len(out) > limits.max_results:
-            raise QueryTooExpensive(f"the result has more than {limits.max_results} rows")
+            return out, f"the result has more than {limits.max_results} rows"
         if len(out) % 256 == 0 and time.monotonic() - started > limits.timeout_s:
-            raise QueryTooExpensive(f"the query ran longer than {limits.timeout_s} s")
+            return out, f"the query ran longer than {limits.timeout_s} s"
     if time.monotonic() - started > limits.timeout_s:
-        raise QueryTooExpensive(f"the query ran longer than {limits.timeout_s} s")
-    return out
+        return out, f"the query ran longer than {limits.timeout_s} s"
+    return out, None
 
 
 def write_solutions(variables: list[str], rows: list[list[object]], fmt: str) -> bytes:
@@ -277,23 +284,31 @@ def run_query(
         kwargs["default_graph"] = parse_graph_names(default_graphs)
     if named_graphs:
         kwargs["named_graphs"] = parse_graph_names(named_graphs)
+    problem: str | None = None
+    failure: type[FitMeasureError] = QueryTooExpensive
+    payload: object = None
+    kind = "solutions"
     try:
         result = store.query(text, **kwargs)  # type: ignore[arg-type]
         kind = query_kind(result)
         if kind == "boolean":
-            return kind, bool(result)
-        if kind == "graph":
-            return kind, _collect(result, limits, started)  # type: ignore[arg-type]
-        variables = [v.value for v in result.variables]  # type: ignore[union-attr]
-        rows = [
-            [sol[v] for v in variables]  # type: ignore[index]
-            for sol in _collect(result, limits, started)  # type: ignore[arg-type]
-        ]
-        return kind, (variables, rows)
+            payload = bool(result)
+        else:
+            collected, problem = _collect(result, limits, started)  # type: ignore[arg-type]
+            if kind == "graph":
+                payload = collected
+            else:
+                names = [v.value for v in result.variables]  # type: ignore[union-attr]
+                payload = (names, [[sol[v] for v in names] for sol in collected])  # type: ignore[index]
+            del collected
+        del result  # on this thread: pyoxigraph's iterators must not travel
     except SyntaxError as exc:
-        raise QuerySyntaxError(f"SPARQL syntax error: {exc}") from None
+        problem, failure = f"SPARQL syntax error: {exc}", QuerySyntaxError
     except OSError as exc:  # evaluation errors oxigraph reports as OSError
-        raise InvalidInput(f"query evaluation failed: {exc}") from None
+        problem, failure = f"query evaluation failed: {exc}", InvalidInput
+    if problem is not None:
+        raise failure(problem)
+    return kind, payload
 
 
 def serialise(kind: str, payload: object, media: str) -> bytes:
