@@ -7,8 +7,9 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 KMI    ?= ../shared/kmi
 # System packages: Open3D needs libusb and libgomp; the OWL 2 DL profile check uses
-# the OWL API (the library Protégé is built on) and HermiT needs a Java runtime.
-APT_PACKAGES := libusb-1.0-0 libgomp1 libowlapi-java default-jre-headless
+# the OWL API (the library Protégé is built on, compiled against with javac) and HermiT
+# need Java.
+APT_PACKAGES := libusb-1.0-0 libgomp1 libowlapi-java openjdk-17-jdk-headless
 
 .PHONY: serve test lint check-ontology ontology system-deps venv clean bench conformance
 
