@@ -9,9 +9,9 @@ COPY ontology ontology
 RUN pip wheel --no-cache-dir --wheel-dir /wheels .
 
 FROM python:3.11-slim
-# Open3D needs libusb and libgomp; PUT /ontology validation needs the OWL API and Java.
+# Open3D needs libusb and libgomp; PUT /ontology validation needs the OWL API and a JDK.
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libusb-1.0-0 libgomp1 libowlapi-java default-jre-headless \
+ && apt-get install -y --no-install-recommends libusb-1.0-0 libgomp1 libowlapi-java default-jdk-headless \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /wheels /wheels
 RUN pip install --no-cache-dir /wheels/*.whl && rm -rf /wheels
