@@ -39,6 +39,7 @@ SUPPORT_MIN_FRACTION = 0.04  # a plane holding fewer points is not a support
 SUPPORT_MIN_BAND_SHARE = 0.3  # a support fills much of the band below the object
 SUPPORT_MIN_WIDTH_RATIO = 0.25  # its inliers spread in both directions of the plane
 SUPPORT_TOL_M = 0.015  # inlier distance to the plane, plus the depth noise term below
+SUPPORT_MAX_ROW_DEPTH_CORR = -0.2  # a support's depth falls row by row (correlation)
 RANSAC_ITERS = 48
 SUPPORT_SCORE_POINTS = 1500  # points that score each plane hypothesis
 LAYER_REL_BIN = 0.01  # depth histogram bin, relative to the median depth (>= 1 cm)
@@ -222,6 +223,13 @@ def _support_plane(
     band = rows >= (1.0 - SUPPORT_BAND) * height
     cand = pts[band]
     if len(cand) < max(MIN_POINTS, SUPPORT_MIN_FRACTION * len(pts)):
+        return None
+    # a floor or desk top below the object comes nearer row by row: without that trend in
+    # the band there is no support to find (and no need for RANSAC)
+    band_rows = rows[band].astype(np.float64)
+    if np.ptp(band_rows) == 0 or np.ptp(cand[:, 2]) == 0:
+        return None
+    if float(np.corrcoef(band_rows, cand[:, 2])[0, 1]) > SUPPORT_MAX_ROW_DEPTH_CORR:
         return None
     idx = rng.integers(0, len(cand), size=(RANSAC_ITERS, 3))
     a, b, c = cand[idx[:, 0]], cand[idx[:, 1]], cand[idx[:, 2]]
