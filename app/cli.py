@@ -620,17 +620,18 @@ def _matcher(
 SupportDirs = Annotated[
     list[Path], typer.Option("--support-dir", help="Support images, one folder per class.")
 ]
+ModelOpt = Annotated[Path | None, typer.Option(help="A trained N-net/K-net checkpoint.")]
+BackboneOpt = Annotated[str, typer.Option(help="efficientnet-lite0 or resnet50.")]
+BackboneCheckpointOpt = Annotated[Path | None, typer.Option(help="ResNet-50 weights.")]
 
 
 @matcher_app.command("rank")
 def matcher_rank(
     images: Annotated[list[Path], typer.Argument(help="Images to rank.")],
     support_dir: SupportDirs,
-    model: Annotated[Path | None, typer.Option(help="A trained N-net/K-net checkpoint.")] = None,
-    backbone: Annotated[
-        str, typer.Option(help="efficientnet-lite0 or resnet50.")
-    ] = "efficientnet-lite0",
-    backbone_checkpoint: Annotated[Path | None, typer.Option(help="ResNet-50 weights.")] = None,
+    model: ModelOpt = None,
+    backbone: BackboneOpt = "efficientnet-lite0",
+    backbone_checkpoint: BackboneCheckpointOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="JSON lines.")] = False,
 ) -> None:
     """Rank each image against every support image (L2 distance, best first)."""
@@ -654,11 +655,9 @@ def matcher_rank(
 def matcher_eval(
     query_dir: Annotated[Path, typer.Argument(help="Labelled query images, one folder per class.")],
     support_dir: SupportDirs,
-    model: Annotated[Path | None, typer.Option(help="A trained N-net/K-net checkpoint.")] = None,
-    backbone: Annotated[
-        str, typer.Option(help="efficientnet-lite0 or resnet50.")
-    ] = "efficientnet-lite0",
-    backbone_checkpoint: Annotated[Path | None, typer.Option(help="ResNet-50 weights.")] = None,
+    model: ModelOpt = None,
+    backbone: BackboneOpt = "efficientnet-lite0",
+    backbone_checkpoint: BackboneCheckpointOpt = None,
 ) -> None:
     """Top-1 and top-5 accuracy by class of the matcher on labelled query images."""
     from perception.matcher import image_folder, load_rgb, topk_by_class
