@@ -237,3 +237,17 @@ def test_result_cap(keyed: LiveServer) -> None:
     assert r.status_code == 503 and "more than 500 rows" in r.json()["detail"]
     small = httpx.get(f"{keyed.url}/sparql", params={"query": "SELECT * { ?s ?p ?o } LIMIT 10"})
     assert small.status_code == 200 and len(small.json()["results"]["bindings"]) == 10
+
+
+def test_cors_is_configurable() -> None:
+    settings = Settings(
+        watch_ontology=False, compute_processes=0, cors_origins=["http://robot.local"]
+    )
+    with LiveServer(create_app(settings)) as server:
+        pre = httpx.options(
+            f"{server.url}/sparql",
+            headers={"Origin": "http://robot.local", "Access-Control-Request-Method": "POST"},
+        )
+        assert pre.headers.get("access-control-allow-origin") == "http://robot.local"
+        other = httpx.get(f"{server.url}/healthz", headers={"Origin": "http://elsewhere"})
+        assert "access-control-allow-origin" not in other.headers
