@@ -207,9 +207,15 @@ def noise_sigma(z: NDArray[np.float64], valid: NDArray[np.bool_]) -> float:
     if len(d2) < 10:
         return 0.0
     # drop jumps between surfaces (edges) before the robust spread
-    med = float(np.median(np.abs(d2)))
+    med = _median(np.abs(d2))
     d2 = d2[np.abs(d2) <= 6.0 * max(med, 1e-4)]
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+    return 1.4826 * _median(np.abs(d2 - _median(d2))) / math.sqrt(6.0)
+
+
+def _median(x: NDArray[np.float64]) -> float:
+    """The (upper) median by one partition: numpy's median costs more on small arrays."""
+    k = len(x) // 2
+    return float(np.partition(x, k)[k])
 
 
 def _support_plane(
@@ -282,7 +288,7 @@ def _layers(z: NDArray[np.float64], sigma: float) -> list[NDArray[np.intp]]:
     Layers are split at empty bins and at valleys of the smoothed depth histogram that fall
     below a quarter of the smaller neighbouring peak (two surfaces blurred by noise).
     """
-    med = float(np.median(z))
+    med = _median(z)
     bw = max(0.01, LAYER_REL_BIN * med, 1.0 * sigma)
     lo = float(z.min())
     bins = np.floor((z - lo) / bw).astype(np.intp)
@@ -291,30 +297,27 @@ def _layers(z: NDArray[np.float64], sigma: float) -> list[NDArray[np.intp]]:
     floor_count = max(1.5, LAYER_MIN_BIN_FRACTION * len(z))
     cut = np.zeros(len(counts), dtype=bool)  # True where a layer boundary bin lies
     cut |= smooth < floor_count
-    # valleys between peaks
+    # valleys between peaks: only local minima can be one, so visit those alone
     n = len(smooth)
     if n >= 3:
+        empty = np.flatnonzero(cut)
+        inner = smooth[1:-1]
+        minima = np.flatnonzero((inner <= smooth[:-2]) & (inner < smooth[2:]) & ~cut[1:-1]) + 1
         start = 0
-        for i in range(1, n - 1):
-            if cut[i]:
+        for i in minima.tolist():
+            k = int(np.searchsorted(empty, i))
+            if k > 0:
+                start = max(start, int(empty[k - 1]) + 1)
+            right_end = int(empty[k]) if k < len(empty) else n
+            left = float(smooth[start:i].max()) if i > start else 0.0
+            right = float(smooth[i + 1 : right_end].max()) if right_end > i + 1 else 0.0
+            if smooth[i] < 0.25 * min(left, right):
+                cut[i] = True
                 start = i + 1
-                continue
-            if smooth[i] <= smooth[i - 1] and smooth[i] < smooth[i + 1]:
-                left = float(smooth[start:i].max()) if i > start else 0.0
-                right_end = i + 1
-                while right_end < n and not cut[right_end]:
-                    right_end += 1
-                right = float(smooth[i + 1 : right_end].max()) if right_end > i + 1 else 0.0
-                if smooth[i] < 0.25 * min(left, right):
-                    cut[i] = True
-                    start = i + 1
     labels = np.cumsum(np.concatenate(([True], cut[1:] != cut[:-1])) & ~cut) * ~cut
     point_layer = labels[bins]
-    order = np.argsort(point_layer, kind="stable")
-    sorted_labels = point_layer[order]
-    splits = np.flatnonzero(np.diff(sorted_labels)) + 1
-    groups = np.split(order, splits)
-    return [g for g in groups if len(g) and point_layer[g[0]] > 0]
+    groups = [np.flatnonzero(point_layer == k) for k in range(1, int(labels.max()) + 1)]
+    return [g for g in groups if len(g)]
 
 
 def _choose_layer(
@@ -391,17 +394,26 @@ def _deconvolve(span: float, noise: float) -> float:
 def _min_area_angle(
     s1: NDArray[np.float64], s2: NDArray[np.float64], degrees: NDArray[np.float64]
 ) -> float:
-    """The angle (radians) among ``degrees`` whose rotated robust box has the least area."""
+    """The angle (radians) among ``degrees`` whose rotated box has the least area.
+
+    ``s1``, ``s2`` are already trimmed of stray points, so plain min/max spans serve.
+    """
     angles = np.radians(degrees)
     c, s = np.cos(angles), np.sin(angles)
     u = s1[None, :] * c[:, None] + s2[None, :] * s[:, None]
     v = -s1[None, :] * s[:, None] + s2[None, :] * c[:, None]
-    n = len(s1)
-    k = min(n - 1, int(EXTENT_PCT / 100.0 * n))
-    both = np.partition(np.concatenate([u, v]), (k, n - 1 - k), axis=1)
-    spans = both[:, n - 1 - k] - both[:, k]
-    area = spans[: len(angles)] * spans[len(angles) :]
+    area = np.ptp(u, axis=1) * np.ptp(v, axis=1)
     return float(angles[int(np.argmin(area))])
+
+
+def _trim(
+    s1: NDArray[np.float64], s2: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Drop the points outside the robust range of either coordinate."""
+    lo1, hi1 = _robust_range(s1)
+    lo2, hi2 = _robust_range(s2)
+    keep = (s1 >= lo1) & (s1 <= hi1) & (s2 >= lo2) & (s2 <= hi2)
+    return s1[keep], s2[keep]
 
 
 def _extents(
@@ -421,7 +433,7 @@ def _extents(
     height += pixel_m * (1.0 - abs(float(up[2])))
     p1, p2 = pts @ e1, pts @ e2
     step = max(1, len(pts) // ANGLE_SUBSAMPLE)
-    s1, s2 = p1[::step], p2[::step]
+    s1, s2 = _trim(p1[::step], p2[::step])
     a = _min_area_angle(s1, s2, np.arange(0.0, 90.0, ANGLE_STEP_DEG))
     # refine around the coarse optimum
     fine = math.degrees(a) + np.arange(-ANGLE_STEP_DEG, ANGLE_STEP_DEG + 1e-9, ANGLE_STEP_DEG / 6)
@@ -499,7 +511,7 @@ def explain_crop(crop: Crop) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]
         obj = pts
     # a polygon's edge pixels often read nothing (edge drop-outs): add the half pixel each side
     # that spans between pixel centres miss; a bbox's edges are background, not the object
-    pixel_m = float(np.median(obj[:, 2])) / crop.intrinsics.fx if crop.region == "polygon" else 0.0
+    pixel_m = _median(obj[:, 2]) / crop.intrinsics.fx if crop.region == "polygon" else 0.0
     box = _extents(obj, up, sigma, pixel_m)
     dims = sorted((max(e, 0.0) for e in box.extents), reverse=True)
     d0, d1, d2 = float(dims[0]), float(dims[1]), float(dims[2])
