@@ -167,22 +167,17 @@ class KnowledgeBase:
 
     def plausible(self, observed: dict[Feature, str]) -> list[str]:
         """Classes that admit every observed code (precomputed; ordered by class index)."""
-        allowed: frozenset[str] | None = None
-        for feature, code in observed.items():
-            try:
-                these = self._admitting[(feature, code)]
-            except KeyError:
-                raise OntologyError(f"no {feature.value} value {code!r}") from None
-            allowed = these if allowed is None else allowed & these
-        if allowed is None:
-            return self.labels
+        allowed = self.plausible_set(observed)
         return [label for label in self.labels if label in allowed]
 
     def plausible_set(self, observed: dict[Feature, str]) -> frozenset[str]:
         """As :meth:`plausible`, unordered: the hot path of validation."""
         allowed: frozenset[str] = frozenset(self.classes)
         for feature, code in observed.items():
-            allowed = allowed & self._admitting[(feature, code)]
+            try:
+                allowed = allowed & self._admitting[(feature, code)]
+            except KeyError:
+                raise OntologyError(f"no {feature.value} value {code!r}") from None
         return allowed
 
 
