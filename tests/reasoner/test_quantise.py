@@ -77,27 +77,20 @@ def test_bad_measurements_are_refused(kb: KnowledgeBase) -> None:
 
 
 @given(st.floats(0, 10), st.floats(0, 10))
-def test_area_bins_are_monotone(a: float, b: float) -> None:
-    from ontology import KMI_ONTOLOGY
-
-    th = _TH.get("th") or _TH.setdefault("th", KnowledgeBase.from_path(KMI_ONTOLOGY).thresholds)
+def test_area_bins_are_monotone(kb: KnowledgeBase, a: float, b: float) -> None:
+    th = kb.thresholds
     order = list(Area)
     lo, hi = sorted((a, b))
     assert order.index(area_bin(lo, th)) <= order.index(area_bin(hi, th))
 
 
 @given(st.floats(0, 5), st.floats(0, 5))
-def test_thickness_bins_are_monotone(a: float, b: float) -> None:
-    from ontology import KMI_ONTOLOGY
-
-    th = _TH.get("th") or _TH.setdefault("th", KnowledgeBase.from_path(KMI_ONTOLOGY).thresholds)
+def test_thickness_bins_are_monotone(kb: KnowledgeBase, a: float, b: float) -> None:
+    th = kb.thresholds
     order = list(Thickness)
     lo, hi = sorted((a, b))
     assert order.index(thickness_bin(lo, th)) <= order.index(thickness_bin(hi, th))
     assert not (is_flat(hi, th) and not is_flat(lo, th))
-
-
-_TH: dict[str, object] = {}
 
 
 def test_an_edited_threshold_changes_quantisation(tmp_path, kb: KnowledgeBase) -> None:  # type: ignore[no-untyped-def]
