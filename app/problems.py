@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -77,12 +78,16 @@ def problem_doc(exc: FitMeasureError) -> dict[str, Any]:
     return problem_body(400, "Bad request", str(exc))
 
 
+def _errors(raw: Sequence[Any]) -> tuple[list[dict[str, Any]], str]:
+    """Pydantic-style errors as ``{loc, msg}`` items and a one-line detail."""
+    errors = [{"loc": [str(p) for p in e.get("loc", ())], "msg": e.get("msg", "")} for e in raw]
+    detail = "; ".join(f"{'.'.join(e['loc']) or 'body'}: {e['msg']}" for e in errors)
+    return errors, detail
+
+
 def validation_doc(exc: ValidationError, what: str = "detection") -> dict[str, Any]:
     """A pydantic error as a problem: 400 for malformed JSON, 422 for invalid content."""
-    errors = [
-        {"loc": [str(p) for p in e["loc"]], "msg": e["msg"]} for e in exc.errors(include_url=False)
-    ]
-    detail = "; ".join(f"{'.'.join(e['loc']) or 'body'}: {e['msg']}" for e in errors)
+    errors, detail = _errors(exc.errors(include_url=False))
     if any(str(e["msg"]).startswith("Invalid JSON") for e in errors):
         return problem_body(400, "Malformed JSON", detail, errors=errors)
     return problem_body(422, f"Invalid {what}", detail, errors=errors)
@@ -108,12 +113,8 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = [
-            {"loc": [str(p) for p in e.get("loc", ())], "msg": e.get("msg", "")}
-            for e in exc.errors()
-        ]
-        detail = "; ".join(f"{'.'.join(e['loc'])}: {e['msg']}" for e in errors) or "invalid request"
-        return problem(422, "Invalid request", detail, errors=errors)
+        errors, detail = _errors(exc.errors())
+        return problem(422, "Invalid request", detail or "invalid request", errors=errors)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
