@@ -47,12 +47,15 @@ def render_box(
     center_px: tuple[float, float] | None = None,
     background: float | None = None,
     scale: float = 1000.0,
+    wall_yaw_deg: float = 0.0,
+    pad: int = 6,
 ) -> tuple[np.ndarray, tuple[int, int, int, int]]:
     """Ray-cast an upright box (metres) into a depth crop: ``(H, W) uint16`` and its xyxy.
 
     The box's front-face centre lies at ``distance`` on the ray through ``center_px`` (default
     the principal point); ``yaw_deg`` turns it about the vertical axis; ``background`` puts a
-    fronto-parallel wall at that depth, else pixels that miss the box read 0.
+    wall at that depth behind the box's centre (turned by ``wall_yaw_deg``), cropped with
+    ``pad`` pixels of it around the box, else pixels that miss the box read 0.
     """
     cu, cv = center_px if center_px is not None else (intr.cx, intr.cy)
     c = np.array(
@@ -77,11 +80,14 @@ def render_box(
     hit = (tmax >= tmin) & (tmin > 0)
     z = np.where(hit, tmin, 0.0)  # ray z component is 1, so t is depth
     if background is not None:
-        z = np.where(hit, z, background)
+        wy = np.radians(wall_yaw_deg)
+        n = np.array([np.sin(wy), 0.0, np.cos(wy)])
+        p0 = np.array([c[0], c[1], background])
+        wall = (p0 @ n) / (rays @ n)  # ray z component is 1
+        z = np.where(hit & (z < wall), z, wall)
     rows, cols = np.nonzero(hit)
     x0, x1, y0, y1 = cols.min(), cols.max() + 1, rows.min(), rows.max() + 1
     if background is not None:
-        pad = 6
         x0, y0 = max(0, x0 - pad), max(0, y0 - pad)
         x1, y1 = min(intr.width, x1 + pad), min(intr.height, y1 + pad)
     crop = z[y0:y1, x0:x1]

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from perception.camera import KMI_ASTRA, Intrinsics
-from perception.size import estimate_size, noise_sigma
+from perception.size import NO_PRIORS, CropPriors, estimate_size, fit_box, noise_sigma
 from reasoner.errors import InvalidInput
 from tests.conftest import render_box
 
@@ -22,8 +22,8 @@ def _rel(a: float, b: float) -> float:
     [(0.6, 1.2, 0.4, 2.5), (0.3, 0.2, 0.15, 1.2), (1.5, 0.8, 0.7, 4.0), (0.2, 0.3, 0.02, 1.5)],
 )
 def test_fronto_parallel_box_is_recovered(w: float, h: float, d: float, dist: float) -> None:
-    depth, xyxy = render_box(w, h, d, dist)
-    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon")
+    depth, xyxy = render_box(w, h, d, dist)  # a tight mask: no margin to take off
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon", priors=NO_PRIORS)
     big, small = max(w, h), min(w, h)
     assert _rel(est.dims_m[0], big) < 0.06
     assert _rel(est.dims_m[1], small) < 0.08
@@ -34,7 +34,7 @@ def test_fronto_parallel_box_is_recovered(w: float, h: float, d: float, dist: fl
 
 def test_yawed_box_shows_its_depth() -> None:
     depth, xyxy = render_box(0.8, 0.9, 0.5, 3.0, yaw_deg=30)
-    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon")
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon", priors=NO_PRIORS)
     assert _rel(est.dims_m[0], 0.9) < 0.08
     assert _rel(est.dims_m[1], 0.8) < 0.08
     assert 0.3 < est.depth_m < 0.55
@@ -43,7 +43,8 @@ def test_yawed_box_shows_its_depth() -> None:
 def test_wall_behind_a_bbox_crop_is_removed() -> None:
     depth, xyxy = render_box(0.5, 0.6, 0.3, 2.0, background=3.5)
     est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox")
-    assert "background_removed" in est.flags
+    # the wall lines the crop's border: removed as its plane (or, else, as a farther layer)
+    assert {"backing_plane_removed", "background_removed"} & set(est.flags)
     assert _rel(est.front_area_m2, 0.3) < 0.15
     assert est.points_used < est.points_total
 
@@ -51,8 +52,8 @@ def test_wall_behind_a_bbox_crop_is_removed() -> None:
 def test_crop_offset_avoids_shear() -> None:
     intr = KMI_ASTRA
     depth, xyxy = render_box(0.55, 0.35, 0.05, 2.0, center_px=(560.0, 120.0))
-    right = estimate_size(depth, 1000.0, intr, xyxy)
-    wrong = estimate_size(depth, 1000.0, intr, None)  # treated as centred on the axis
+    right = estimate_size(depth, 1000.0, intr, xyxy, priors=NO_PRIORS)
+    wrong = estimate_size(depth, 1000.0, intr, None, priors=NO_PRIORS)  # centred on the axis
     assert _rel(right.dims_m[0], 0.55) < 0.06
     assert "crop_position_unknown" in wrong.flags
 
@@ -67,7 +68,7 @@ def test_depth_scale_is_honoured() -> None:
 
 def _yaw_extents(yaw: float) -> tuple[float, ...]:
     depth, xyxy = render_box(0.7, 1.0, 0.02, 2.5, yaw_deg=yaw)
-    return estimate_size(depth, 1000.0, KMI_ASTRA, xyxy).dims_m
+    return estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, priors=NO_PRIORS).dims_m
 
 
 @settings(max_examples=15, deadline=None)
@@ -82,31 +83,30 @@ def test_turning_a_panel_does_not_change_its_face(yaw: float) -> None:
 @settings(max_examples=20, deadline=None)
 @given(st.floats(0.0, 360.0), st.integers(0, 2**16))
 def test_rotating_the_cloud_in_the_ground_plane_keeps_its_extents(angle: float, seed: int) -> None:
-    from perception.size import _extents
-
     rng = np.random.default_rng(seed)
     pts = rng.uniform([-0.4, -0.3, -0.1], [0.4, 0.3, 0.1], size=(3000, 3)) + np.array([0, 0, 3.0])
-    up = np.array([0.0, -1.0, 0.0])
     a = np.radians(angle)
     rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     centre = np.array([0, 0, 3.0])
     rotated = (pts - centre) @ rot.T + centre
-    e0 = sorted(_extents(pts, up, 0.0, 0.0).extents)
-    e1 = sorted(_extents(rotated, up, 0.0, 0.0).extents)
+    e0 = sorted(fit_box(pts).extents)
+    e1 = sorted(fit_box(rotated).extents)
     assert e1 == pytest.approx(e0, rel=0.05, abs=0.01)
+    assert e0 == pytest.approx([0.2, 0.6, 0.8], rel=0.03)
 
 
 def test_box_corners_enclose_the_object() -> None:
     from perception.size import explain_crop, prepare_crop
 
     depth, xyxy = render_box(0.5, 0.4, 0.3, 2.0, yaw_deg=20)
-    est, obj, box = explain_crop(prepare_crop(depth, 1000.0, KMI_ASTRA, xyxy))
+    est, obj, box = explain_crop(prepare_crop(depth, 1000.0, KMI_ASTRA, xyxy), NO_PRIORS)
     corners = box.corners()
     assert corners.shape == (8, 3)
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     inside = np.all((obj >= lo - 0.01) & (obj <= hi + 0.01), axis=1)
     assert inside.mean() > 0.97
-    assert est.points_sampled == len(obj) == 4000
+    assert est.points_sampled == 4000
+    assert len(obj) > 0.95 * 4000  # a few outline pixels of the receding side may go
 
 
 def test_noise_sigma_measures_sensor_noise() -> None:
@@ -137,6 +137,10 @@ def test_bad_inputs_raise_precise_errors() -> None:
         Intrinsics(0.0, 500.0, 320.0, 240.0, 640, 480)
     with pytest.raises(InvalidInput, match="region"):
         estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="circle")
+    with pytest.raises(InvalidInput, match="bbox_margin"):
+        CropPriors(bbox_margin=-0.1)
+    with pytest.raises(InvalidInput, match=r"\(N, 3\)"):
+        fit_box(np.zeros((2, 3)))
 
 
 def test_a_see_through_object_is_not_mistaken_for_the_wall_behind() -> None:
@@ -147,3 +151,91 @@ def test_a_see_through_object_is_not_mistaken_for_the_wall_behind() -> None:
     # the lamp spans 120 x 60 pixels at 2 m: 0.42 x 0.21 m (the wall would give 0.63 x 0.63)
     assert est.dims_m[0] == pytest.approx(120 * 2.0 / KMI_ASTRA.fy, rel=0.1)
     assert est.dims_m[1] == pytest.approx(60 * 2.0 / KMI_ASTRA.fx, rel=0.1)
+
+
+def _noisy(z_m: np.ndarray, sigma_m: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.round((z_m + rng.normal(0.0, sigma_m, z_m.shape)) * 1000).astype(np.uint16)
+
+
+def _centred_xyxy(h: int, w: int) -> tuple[int, int, int, int]:
+    x0, y0 = round(KMI_ASTRA.cx - w / 2), round(KMI_ASTRA.cy - h / 2)
+    return (x0, y0, x0 + w, y0 + h)
+
+
+def test_a_sign_flush_with_its_wall_loses_the_bbox_margin() -> None:
+    # a 0.40 x 0.25 m sign on a wall 3 m away: depth cannot tell sign from wall, so the
+    # bbox, 12% wider and taller than the sign, is all the estimator sees
+    fx = KMI_ASTRA.fx
+    w, h = round(0.40 * fx / 3.0 * 1.12), round(0.25 * fx / 3.0 * 1.12)
+    depth = _noisy(np.full((h, w), 3.0), 0.004)
+    xyxy = _centred_xyxy(h, w)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox")
+    raw = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox", priors=NO_PRIORS)
+    assert "region_margin_removed" in est.flags
+    assert est.dims_m[0] == pytest.approx(0.40, rel=0.04)
+    assert est.dims_m[1] == pytest.approx(0.25, rel=0.05)
+    assert raw.dims_m[0] == pytest.approx(0.40 * 1.12, rel=0.04)
+    assert raw.front_area_m2 / est.front_area_m2 == pytest.approx(1.12**2, rel=1e-6)
+
+
+def test_an_object_separated_from_its_wall_keeps_its_extents() -> None:
+    # the same bbox margin, but the wall is 1.5 m behind: the object does not reach the edges
+    depth, xyxy = render_box(0.5, 0.6, 0.3, 2.0, background=3.5, pad=8)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox")
+    raw = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox", priors=NO_PRIORS)
+    assert "region_margin_removed" not in est.flags
+    assert est.dims_m == raw.dims_m
+
+
+def test_an_object_cut_by_the_frame_border_is_extended() -> None:
+    depth, xyxy = render_box(0.8, 0.5, 0.3, 2.0, center_px=(40.0, 240.0))  # cut at x = 0
+    assert xyxy[0] == 0
+    cut = CropPriors(bbox_margin=0.0, polygon_margin=0.0, truncation=0.25)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, priors=cut)
+    raw = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, priors=NO_PRIORS)
+    assert "touches_frame_border" in est.flags and "extended_past_frame_border" in est.flags
+    # the horizontal extent is extended by a quarter; the vertical one (0.5 m) is not cut
+    assert raw.dims_m[0] == pytest.approx(0.8 * 0.68, rel=0.06)  # 32 of its 80 cm are cut off
+    assert est.dims_m[0] == pytest.approx(raw.dims_m[0] * 1.25, rel=1e-9)
+    assert est.dims_m[1] == raw.dims_m[1] == pytest.approx(0.5, rel=0.05)
+
+
+def test_the_wall_in_a_polygon_outline_is_not_the_object() -> None:
+    # an annotated outline 3 px outside a box 2 m away shows the wall 3.5 m away, joined to
+    # the box by flying pixels
+    depth, xyxy = render_box(0.4, 0.5, 0.25, 2.0, background=3.5, pad=3)
+    z = depth.astype(float) / 1000
+    box = z < 3.0
+    near_box = np.zeros_like(box)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near_box |= np.roll(np.roll(box, dr, 0), dc, 1)
+    flying = near_box & ~box
+    z[flying] = 2.7  # between the box and the wall
+    polygon = _noisy(z, 0.002)
+    est = estimate_size(polygon, 1000.0, KMI_ASTRA, xyxy, region="polygon", priors=NO_PRIORS)
+    assert "outline_background_removed" in est.flags
+    assert est.front_area_m2 == pytest.approx(0.4 * 0.5, rel=0.12)
+    assert est.depth_m < 0.1
+
+
+def test_a_wall_close_behind_an_object_is_removed() -> None:
+    # a radiator 15 cm in front of a wall, both turned 30 degrees: wall and radiator cover
+    # the same depths, so no depth layer separates them; the plane of the crop's border does
+    depth, xyxy = render_box(
+        1.0, 0.6, 0.05, 2.0, yaw_deg=30, background=2.2, wall_yaw_deg=30, pad=10
+    )
+    est = estimate_size(_noisy(depth / 1000, 0.003), 1000.0, KMI_ASTRA, xyxy, region="bbox")
+    assert "backing_plane_removed" in est.flags
+    assert est.dims_m[0] == pytest.approx(1.0, rel=0.1)
+    assert est.dims_m[1] == pytest.approx(0.6, rel=0.1)
+
+
+def test_an_occluder_in_front_of_a_bbox_object_is_not_the_object() -> None:
+    depth, xyxy = render_box(0.8, 1.0, 0.4, 3.0, background=4.5, pad=8)
+    h, w = depth.shape
+    depth[h // 3 : h // 2, w // 3 : w // 2] = 2200  # something nearer, over the centre
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox")
+    assert est.dims_m[0] == pytest.approx(1.0, rel=0.08)
+    assert est.dims_m[1] == pytest.approx(0.8, rel=0.08)
