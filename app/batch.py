@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from app.detect import measurement_of
 from perception.camera import KMI_ASTRA, Intrinsics
 from perception.depth import decode_depth_png, decode_mask_png
-from perception.size import SizeEstimate, estimate_size
+from perception.size import DEFAULT_PRIORS, CropPriors, SizeEstimate, estimate_size, warm_up
 from reasoner.dataset import Detection
 from reasoner.errors import FitMeasureError
 from reasoner.kb import KnowledgeBase
@@ -22,7 +22,9 @@ from reasoner.selection import Scenario
 BATCH_MAX_PIXELS = 4096 * 4096
 
 
-def estimate_detection(det: Detection, method: str = "default") -> SizeEstimate:
+def estimate_detection(
+    det: Detection, method: str = "default", priors: CropPriors = DEFAULT_PRIORS
+) -> SizeEstimate:
     """Decode a detection's depth crop (and mask) and estimate the object's size."""
     depth = decode_depth_png(det.depth_path.read_bytes(), BATCH_MAX_PIXELS)
     mask = None
@@ -33,13 +35,13 @@ def estimate_detection(det: Detection, method: str = "default") -> SizeEstimate:
         from perception.paper import estimate_size_paper
 
         return estimate_size_paper(depth, det.depth_scale, intr, det.crop_xyxy, mask, det.region)
-    return estimate_size(depth, det.depth_scale, intr, det.crop_xyxy, mask, det.region)
+    return estimate_size(depth, det.depth_scale, intr, det.crop_xyxy, mask, det.region, priors)
 
 
-def _estimate_one(args: tuple[Detection, str]) -> SizeEstimate | str:
-    det, method = args
+def _estimate_one(args: tuple[Detection, str, CropPriors]) -> SizeEstimate | str:
+    det, method, priors = args
     try:
-        return estimate_detection(det, method)
+        return estimate_detection(det, method, priors)
     except (FitMeasureError, OSError) as exc:
         return f"{type(exc).__name__}: {exc}"
 
@@ -48,6 +50,7 @@ def _init_worker() -> None:
     # one BLAS thread per process: the hot path is small matrix products (see perception)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    warm_up()  # load the compiled kernels before the first detection
 
 
 def estimate_all(
@@ -55,10 +58,11 @@ def estimate_all(
     method: str = "default",
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
+    priors: CropPriors = DEFAULT_PRIORS,
 ) -> list[SizeEstimate | str]:
     """Estimates (or error messages) in dataset order, on ``workers`` processes."""
     workers = workers or min(len(dets), os.cpu_count() or 1, 8) or 1
-    jobs = [(d, method) for d in dets]
+    jobs = [(d, method, priors) for d in dets]
     if workers == 1 or len(dets) < 8:
         out = []
         for j in jobs:

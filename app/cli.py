@@ -208,11 +208,34 @@ def _read_dataset(
         raise  # unreachable: _fail exits
 
 
-def _progress_estimates(dets: list[Detection], method: str, workers: int | None) -> list[Any]:
+def _priors(
+    bbox_margin: float | None = None,
+    polygon_margin: float | None = None,
+    truncation: float | None = None,
+) -> Any:
+    """The size priors of the settings (FITMEASURE_SIZE_*), with the options' overrides."""
+    from app.settings import get_settings
+    from perception.size import CropPriors
+
+    base = get_settings().crop_priors()
+    try:
+        return CropPriors(
+            base.bbox_margin if bbox_margin is None else bbox_margin,
+            base.polygon_margin if polygon_margin is None else polygon_margin,
+            base.truncation if truncation is None else truncation,
+        )
+    except FitMeasureError as exc:
+        _fail(str(exc), 2)
+
+
+def _progress_estimates(
+    dets: list[Detection], method: str, workers: int | None, priors: Any = None
+) -> list[Any]:
     from app.batch import estimate_all
 
+    priors = priors if priors is not None else _priors()
     with typer.progressbar(length=len(dets), label="estimating sizes", file=sys.stderr) as bar:
-        return estimate_all(dets, method, workers, progress=bar.update)
+        return estimate_all(dets, method, workers, progress=bar.update, priors=priors)
 
 
 @app.command()
@@ -236,9 +259,23 @@ def estimate(
     dataset: Annotated[Path | None, typer.Option(help="A detections.jsonl split folder.")] = None,
     out: Annotated[Path | None, typer.Option(help="JSON lines to write (with --dataset).")] = None,
     workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
+    bbox_margin: Annotated[
+        float | None, typer.Option(help="How far a bbox runs past its object, each side (0.06).")
+    ] = None,
+    polygon_margin: Annotated[
+        float | None, typer.Option(help="How far a polygon runs past it, each side (0.035).")
+    ] = None,
+    truncation: Annotated[
+        float | None, typer.Option(help="Extension of an object cut by the frame, a side (0.25).")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Estimate an object's size from one depth crop, or from every crop of a dataset."""
+    """Estimate an object's size from one depth crop, or from every crop of a dataset.
+
+    The default method takes a region's typical margin off where depth cannot tell where
+    the object ends, and extends an object cut by the frame border (see CropPriors); set the
+    three priors to 0 for tight masks and no extrapolation.
+    """
     from perception.camera import KMI_ASTRA, Intrinsics
     from perception.depth import decode_depth_png, decode_mask_png
 
@@ -249,7 +286,8 @@ def estimate(
             _fail("--dataset needs --out FILE.jsonl", 2)
             return
         dets = _read_dataset(dataset)
-        results = _progress_estimates(dets, method, workers)
+        priors = _priors(bbox_margin, polygon_margin, truncation)
+        results = _progress_estimates(dets, method, workers, priors)
         errors = 0
         with out.open("w") as fh:
             for det, res in zip(dets, results, strict=True):
@@ -276,10 +314,14 @@ def estimate(
         arr = decode_depth_png(depth.read_bytes(), 4096 * 4096)
         m = decode_mask_png(mask.read_bytes(), arr.shape, 4096 * 4096) if mask else None
         if method == "paper":
-            from perception.paper import estimate_size_paper as fn
+            from perception.paper import estimate_size_paper
+
+            est = estimate_size_paper(arr, depth_scale, intr, crop, m, region)
         else:
-            from perception.size import estimate_size as fn
-        est = fn(arr, depth_scale, intr, crop, m, region)
+            from perception.size import estimate_size
+
+            priors = _priors(bbox_margin, polygon_margin, truncation)
+            est = estimate_size(arr, depth_scale, intr, crop, m, region, priors)
     except (FitMeasureError, OSError) as exc:
         _fail(str(exc))
         return

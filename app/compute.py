@@ -1,10 +1,10 @@
 """Where CPU-bound detection work runs: worker processes, off the event loop.
 
-Threads would keep the event loop free too, but the estimator's many short numpy calls
-release and re-take the GIL hundreds of times per detection; with the event loop thread
-wanting it as well, each hand-over is an OS context switch and a request costs half as
-much again. Worker processes hold their own copy of the knowledge base (sent as N-Triples
-when the pool starts) and the pool is rebuilt when the served knowledge base changes.
+Threads would keep the event loop free too, but decoding, validation and the numpy calls
+around the compiled size kernels release and re-take the GIL many times per detection; with
+the event loop thread wanting it as well, each hand-over is an OS context switch. Worker
+processes hold their own copy of the knowledge base (sent as N-Triples when the pool starts)
+and the pool is rebuilt when the served knowledge base changes.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from typing import Any
 import pyoxigraph as ox
 
 from app.detect import Answer
+from perception.size import warm_up
 from reasoner.kb import KnowledgeBase
 
 log = logging.getLogger("fitmeasure")
@@ -31,6 +32,7 @@ def _init(ntriples: bytes, source: str) -> None:
     global _KB
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _KB = KnowledgeBase.from_bytes(ntriples, ox.RdfFormat.N_TRIPLES, source=source)
+    warm_up()  # load the compiled size kernels before the first request
 
 
 def _call(fn: Callable[..., Answer], args: tuple[Any, ...]) -> Answer:

@@ -13,7 +13,7 @@ from typing import Any
 from app.schemas import DetectionIn, DetectionJSON, SelectionIn
 from perception.camera import KMI_ASTRA, Intrinsics
 from perception.depth import decode_depth_png, decode_mask_png
-from perception.size import SizeEstimate, estimate_size
+from perception.size import DEFAULT_PRIORS, CropPriors, SizeEstimate, estimate_size
 from reasoner.errors import FitMeasureError, InputTooLarge, InvalidInput
 from reasoner.kb import KnowledgeBase
 from reasoner.pipeline import Outcome, ReasonerConfig, validate_ranking
@@ -28,6 +28,7 @@ class Limits:
     max_ranking: int
     matcher_support_dirs: tuple[str, ...] = ()
     matcher_model: str | None = None
+    priors: CropPriors = DEFAULT_PRIORS
 
 
 def rank_rgb(rgb_png: bytes, limits: Limits) -> Ranking:
@@ -94,7 +95,11 @@ def run_detection(
     intr = Intrinsics(**spec.intrinsics.model_dump()) if spec.intrinsics else KMI_ASTRA
     depth = decode_depth_png(depth_png, limits.max_pixels)
     mask = decode_mask_png(mask_png, depth.shape, limits.max_pixels) if mask_png else None
-    est = estimate_size(depth, spec.depth_scale, intr, spec.crop_xyxy, mask, spec.region)
+    priors = limits.priors
+    if spec.region_margin is not None:
+        field = "bbox_margin" if spec.region == "bbox" else "polygon_margin"
+        priors = dataclasses.replace(priors, **{field: spec.region_margin})
+    est = estimate_size(depth, spec.depth_scale, intr, spec.crop_xyxy, mask, spec.region, priors)
     config = config_for(spec, defaults)
     outcome = validate_ranking(kb, ranking, measurement_of(est), config)
     return shape_response(est, outcome, config)

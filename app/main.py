@@ -82,6 +82,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         from app.sparql import is_loopback
         from app.store import open_store, watch_remote
+        from perception.size import warm_up
 
         if settings.sparql_update == "open" and not is_loopback(settings.bind_host):
             raise RuntimeError(
@@ -90,6 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             )
         sys.setswitchinterval(settings.gil_switch_interval_s)
         kb, path, remote = await asyncio.to_thread(open_store, settings)
+        await asyncio.to_thread(warm_up)  # the size kernels, for requests run in threads
         holder = KBHolder(kb, path)
         app.state.kb = holder
         app.state.settings = settings

@@ -65,6 +65,7 @@ def _limits(settings: Settings) -> Limits:
         max_ranking=settings.max_ranking,
         matcher_support_dirs=tuple(str(p) for p in settings.matcher_support_dirs),
         matcher_model=str(settings.matcher_model) if settings.matcher_model else None,
+        priors=settings.crop_priors(),
     )
 
 

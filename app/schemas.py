@@ -64,6 +64,15 @@ class DetectionIn(BaseModel):
         None, description="Where the crop lies in the frame: [x0, y0, x1, y1), x1/y1 exclusive."
     )
     region: Literal["bbox", "polygon"] = "polygon"
+    region_margin: float | None = Field(
+        None,
+        ge=0,
+        le=1,
+        description="How far the region runs past the object on each side, as a share of the "
+        "object's extent; taken off where depth cannot tell where the object ends. Default: the "
+        "service's (FITMEASURE_SIZE_BBOX_MARGIN / FITMEASURE_SIZE_POLYGON_MARGIN); 0 for a tight "
+        "mask.",
+    )
     features: FeatureSet | None = None
     mode: Mode | None = None
     selection: SelectionIn | Literal["always", "never"] | None = None

@@ -10,6 +10,7 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from ontology import KMI_ONTOLOGY
+from perception.size import DEFAULT_PRIORS, CropPriors
 from reasoner.pipeline import Mode, ReasonerConfig
 from reasoner.qualities import FeatureSet
 from reasoner.selection import SelectionRule
@@ -56,6 +57,17 @@ class Settings(BaseSettings):
         _SOFT.tau, ge=0, description="Soft: score units per nat of implausibility."
     )
 
+    # size estimation: what a region says about its object (perception.size.CropPriors)
+    size_bbox_margin: float = Field(
+        DEFAULT_PRIORS.bbox_margin, ge=0, le=1, description="How far a bbox runs past its object."
+    )
+    size_polygon_margin: float = Field(
+        DEFAULT_PRIORS.polygon_margin, ge=0, le=1, description="How far a polygon runs past it."
+    )
+    size_truncation: float = Field(
+        DEFAULT_PRIORS.truncation, ge=0, le=1, description="How much longer a cut object is."
+    )
+
     # limits
     max_upload_bytes: int = Field(8 * 1024 * 1024, description="Largest request body accepted.")
     max_pixels: int = Field(640 * 480, description="Largest depth crop, in pixels.")
@@ -91,6 +103,10 @@ class Settings(BaseSettings):
     store_update_url: str | None = None
     store_refresh_s: float = Field(5.0, gt=0, description="How often replicas re-read the store.")
     bind_host: str = Field("127.0.0.1", description="Where the server listens (set by serve).")
+
+    def crop_priors(self) -> CropPriors:
+        """The size estimator's priors these settings describe."""
+        return CropPriors(self.size_bbox_margin, self.size_polygon_margin, self.size_truncation)
 
     def reasoner_config(self) -> ReasonerConfig:
         """The reasoner configuration these settings describe."""

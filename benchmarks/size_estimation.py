@@ -3,8 +3,11 @@
 Prints area-bin accuracy (the paper's T on estimated vs true front area), median relative
 front-area error, thickness-bin agreement and per-crop latency (median, p95, points/s) for
 both methods on the crops both can run (the paper's pipeline only on crops of at most
---paper-max-points valid points: its outlier removal is quadratic), then the default on all
-crops, then how the default scales with crop size on one core.
+--paper-max-points valid points: its outlier removal is quadratic), with the time ratios;
+then the default on all crops, with and without its priors about regions, beside the
+ceiling that true extents reach under the same definition of front area; then how the
+default scales with crop size on one core. Both methods run in this one process, one after
+the other, so their times are comparable.
 
     .venv/bin/python benchmarks/size_estimation.py [--bench DIR] [--paper-max-points 8000]
 """
@@ -29,7 +32,13 @@ sys.path.insert(0, str(ROOT))
 from perception.camera import KMI_ASTRA, Intrinsics  # noqa: E402
 from perception.depth import decode_depth_png  # noqa: E402
 from perception.paper import estimate_size_paper  # noqa: E402
-from perception.size import estimate_size  # noqa: E402
+from perception.size import (  # noqa: E402
+    DEFAULT_PRIORS,
+    NO_PRIORS,
+    CropPriors,
+    estimate_size,
+    warm_up,
+)
 from reasoner.dataset import Detection, read_jsonl  # noqa: E402
 
 T = (0.007, 0.05, 0.35, 0.79)  # the paper's area thresholds (m²), for scoring only
@@ -50,15 +59,28 @@ def _load(det: Detection) -> tuple[np.ndarray, Intrinsics]:
     return depth, intr
 
 
-def run_one(args: tuple[Detection, str]) -> tuple[str, float, float, float, int]:
+def run_one(
+    args: tuple[Detection, str], priors: CropPriors = DEFAULT_PRIORS
+) -> tuple[str, float, float, float, int]:
     """(id, front area, depth, seconds, points) for one detection and method."""
     det, method = args
     depth, intr = _load(det)
-    fn = estimate_size_paper if method == "paper" else estimate_size
     t0 = time.perf_counter()
-    est = fn(depth, det.depth_scale, intr, det.crop_xyxy, None, det.region)
+    if method == "paper":
+        est = estimate_size_paper(depth, det.depth_scale, intr, det.crop_xyxy, None, det.region)
+    else:
+        est = estimate_size(depth, det.depth_scale, intr, det.crop_xyxy, None, det.region, priors)
     dt = time.perf_counter() - t0
     return det.id, est.front_area_m2, est.depth_m, dt, est.points_total
+
+
+def ceiling(name: str, dets: list[Detection]) -> None:
+    """Area-bin accuracy of the true extents under the same definition (two largest)."""
+    ok = []
+    for d in dets:
+        t = sorted(d.true_dims_m or (0.0, 0.0, 0.0), reverse=True)
+        ok.append(area_bin(t[0] * t[1]) == area_bin(d.true_front_area_m2 or 0))
+    print(f"{name:<28} n={len(dets):<4d} area-bin acc {np.mean(ok):.3f}")
 
 
 def summarise(
@@ -101,7 +123,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bench", type=Path, default=ROOT.parent / "shared/bench/kmi-sim-dev")
     parser.add_argument("--paper-max-points", type=int, default=8000)
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="Processes for the paper's pipeline (times stay "
+        "comparable only with 1: parallel runs share the cores).",
+    )
     parser.add_argument("--limit", type=int, default=None, help="Only the first N detections.")
     parser.add_argument(
         "--paper-large",
@@ -112,23 +140,38 @@ def main() -> None:
     args = parser.parse_args()
     dets = list(read_jsonl(args.bench))[: args.limit]
     small = [d for d in dets if points(d) <= args.paper_max_points]
+    t0 = time.perf_counter()
+    warm_up()
+    print(f"(compiled kernels loaded in {time.perf_counter() - t0:.2f} s, once per process)")
     print(f"{len(dets)} detections; {len(small)} with at most {args.paper_max_points} valid points")
-    with ProcessPoolExecutor(args.workers) as pool:
-        t0 = time.time()
-        paper = list(pool.map(run_one, [(d, "paper") for d in small], chunksize=4))
-        wall = time.time() - t0
-        print(
-            f"(paper pipeline: {wall:.1f} s wall on {len(small)} crops, {args.workers} processes)"
-        )
+    if args.workers > 1:
+        with ProcessPoolExecutor(args.workers) as pool:
+            paper = list(pool.map(run_one, [(d, "paper") for d in small], chunksize=4))
+    else:
+        paper = [run_one((d, "paper")) for d in small]
     default_small = [run_one((d, "default")) for d in small]
     a = summarise("paper, small crops", small, paper)
     b = summarise("default, same crops", small, default_small)
+    tp = np.array([r[3] for r in paper])
+    td = np.array([r[3] for r in default_small])
+    ratios = tp / td
     print(
-        f"-> area-bin accuracy +{(b['area_bin_acc'] - a['area_bin_acc']) * 100:.1f} points, "
-        f"median per-crop time {a['median_ms'] / b['median_ms']:.0f}x lower, "
-        f"total time {sum(r[3] for r in paper) / sum(r[3] for r in default_small):.0f}x lower"
+        f"-> area-bin accuracy +{(b['area_bin_acc'] - a['area_bin_acc']) * 100:.1f} points; "
+        f"per-crop time {tp.mean() / td.mean():.0f}x lower on average (total time), "
+        f"{np.median(tp) / np.median(td):.0f}x at the median crop; per-crop ratio median "
+        f"{np.median(ratios):.0f}x, {np.mean(ratios >= 100) * 100:.0f}% of crops at least 100x"
     )
+    for lo, hi in ((0, 1000), (1000, 3000), (3000, 8001)):
+        sel = [i for i, r in enumerate(paper) if lo <= r[4] < hi]
+        if sel:
+            print(
+                f"   crops of {lo}-{hi - 1} points (n={len(sel)}): paper median "
+                f"{np.median(tp[sel]) * 1e3:.2f} ms, default {np.median(td[sel]) * 1e3:.3f} ms, "
+                f"{tp[sel].sum() / td[sel].sum():.0f}x"
+            )
     summarise("default, all crops", dets, [run_one((d, "default")) for d in dets])
+    summarise("default without priors", dets, [run_one((d, "default"), NO_PRIORS) for d in dets])
+    ceiling("true extents (ceiling)", dets)
 
     if args.paper_large:
         sized = sorted(((points(d), d) for d in dets), key=lambda t: t[0])

@@ -19,7 +19,10 @@ RUN useradd --create-home --uid 10001 fitmeasure
 USER fitmeasure
 ENV FITMEASURE_WATCH_ONTOLOGY=false \
     OMP_NUM_THREADS=1 \
-    OPENBLAS_NUM_THREADS=1
+    OPENBLAS_NUM_THREADS=1 \
+    NUMBA_CACHE_DIR=/home/fitmeasure/.cache/numba
+# compile the size kernels into the image, so that no replica compiles them at start
+RUN python -c "from perception.size import warm_up; warm_up()"
 EXPOSE 8000
 HEALTHCHECK --interval=10s --timeout=3s --start-period=20s --retries=3 \
   CMD python -c "import urllib.request,sys; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=2).status != 200)"

@@ -26,6 +26,7 @@ class Detection:
     label: str | None = None
     true_front_area_m2: float | None = None
     true_depth_m: float | None = None
+    true_dims_m: tuple[float, float, float] | None = None  # width, height (face seen), depth
 
 
 def read_jsonl(folder: Path) -> Iterator[Detection]:
@@ -60,6 +61,11 @@ def read_jsonl(folder: Path) -> Iterator[Detection]:
                     label=row.get("label"),
                     true_front_area_m2=row.get("true_front_area_m2"),
                     true_depth_m=true.get("depth"),
+                    true_dims_m=(
+                        (float(true["width"]), float(true["height"]), float(true["depth"]))
+                        if true
+                        else None
+                    ),
                 )
             except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
                 raise InvalidInput(f"{path}:{lineno}: {exc}") from exc
