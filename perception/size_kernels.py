@@ -638,12 +638,21 @@ def choose_layer(
     background_aware: bool,
     border_points: int,
 ) -> int:
-    """The layer (number) that is the object.
+    """The layer (number) that is the object. In order:
 
-    Nearer layers win unless a farther one explains the crop's centre much better. In a
-    ``bbox`` crop (``background_aware``) a layer lining the border is what lies behind the
-    object, and the object spans the box: a layer that spans it and does not line the
-    border wins. ``border_points`` counts the border band's points before any removal.
+    1. In a ``bbox`` crop (``background_aware``), a layer that spans the box (SPAN_MIN of
+       it both ways) and does not line its border: the box is drawn around its object, and
+       what lines the border lies behind it.
+    2. If the layer that explains the centre best (nearer layers win unless a farther one
+       explains it CENTRE_RATIO times better) reaches across the region neither way, it is
+       an occluder: a layer that spans the region wins (the object, even flush with its
+       wall).
+    3. In a bbox, if that layer lines the border, a nearer one off the border that explains
+       a good share of the centre and reaches across one way (a lamp's pole, a chair's
+       legs: the wall shows through them).
+    4. Else the layer that explains the centre.
+
+    ``border_points`` counts the border band's points before any removal.
     """
     n = point_layer.shape[0]
     size = np.zeros(n_layers + 1, np.int64)
@@ -666,27 +675,48 @@ def choose_layer(
     for i in range(1, len(big)):
         if score[big[i]] > CENTRE_RATIO * score[big[best]]:
             best = i
-    if not background_aware or len(big) < 2:
+    if len(big) < 2:
         return big[best]
-    border_total = max(1.0, float(border_here.sum()), float(border_points))
-    share = np.array([on_border[lab] / border_total for lab in big])
     spanning = np.zeros(len(big), np.bool_)
+    one_way = np.zeros(len(big), np.bool_)  # spans the region in at least one direction
     for i in range(len(big)):
         sel = point_layer == big[i]
-        spanning[i] = _spans(rows[sel], cols[sel], h, w)
+        tall = _int_span(rows[sel], h) >= SPAN_MIN * h
+        wide = _int_span(cols[sel], w) >= SPAN_MIN * w
+        spanning[i] = tall and wide
+        one_way[i] = tall or wide
     pick = -1
-    for i in range(len(big)):
-        better = pick < 0 or score[big[i]] > score[big[pick]]
-        if share[i] < BACKGROUND_BORDER_SHARE and spanning[i] and better:
-            pick = i
-    if pick >= 0:
-        return big[pick]
+    share = np.zeros(len(big))
+    if background_aware:
+        # a bbox is drawn around its object: a layer that spans it without lining its
+        # border (which is what lies behind the object) is the object
+        border_total = max(1.0, float(border_here.sum()), float(border_points))
+        for i in range(len(big)):
+            share[i] = on_border[big[i]] / border_total
+            better = pick < 0 or score[big[i]] > score[big[pick]]
+            if share[i] < BACKGROUND_BORDER_SHARE and spanning[i] and better:
+                pick = i
+        if pick >= 0:
+            return big[pick]
+    if not one_way[best]:
+        # what explains the centre reaches across the region neither way: an occluder in
+        # front of the object, which spans its region (and, flush with its wall, lines a
+        # bbox's border)
+        for i in range(len(big)):
+            if spanning[i] and (pick < 0 or score[big[i]] > score[big[pick]]):
+                pick = i
+        if pick >= 0:
+            return big[pick]
+    if not background_aware:
+        return big[best]
     if best > 0 and share[best] >= BACKGROUND_BORDER_SHARE:
-        # the wall seen through a lamp or a chair: a nearer layer off the border wins
+        # the wall seen through a lamp or a chair: a nearer layer off the border wins if it
+        # reaches across the box one way (a pole, legs); one that does not is an occluder
+        # in front of an object flush with its wall
         for i in range(best):
             central = score[big[i]] >= NEARER_MIN_SCORE * score[big[best]]
             better = pick < 0 or score[big[i]] > score[big[pick]]
-            if share[i] < BACKGROUND_BORDER_SHARE and (central or spanning[i]) and better:
+            if share[i] < BACKGROUND_BORDER_SHARE and central and one_way[i] and better:
                 pick = i
         if pick >= 0:
             return big[pick]

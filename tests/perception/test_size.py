@@ -239,3 +239,13 @@ def test_an_occluder_in_front_of_a_bbox_object_is_not_the_object() -> None:
     est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox")
     assert est.dims_m[0] == pytest.approx(1.0, rel=0.08)
     assert est.dims_m[1] == pytest.approx(0.8, rel=0.08)
+
+
+def test_an_occluder_in_front_of_a_sign_flush_with_its_wall_is_not_the_sign() -> None:
+    fx = KMI_ASTRA.fx
+    w, h = round(0.60 * fx / 3.0 * 1.12), round(0.40 * fx / 3.0 * 1.12)
+    z = np.full((h, w), 3.0)
+    z[h // 3 : h // 2 + 4, w // 3 : w // 2 + 4] = 2.4  # a hand, a cable, a head in front
+    est = estimate_size(_noisy(z, 0.004), 1000.0, KMI_ASTRA, _centred_xyxy(h, w), region="bbox")
+    assert est.dims_m[0] == pytest.approx(0.60, rel=0.05)
+    assert est.dims_m[1] == pytest.approx(0.40, rel=0.05)
