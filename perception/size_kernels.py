@@ -968,9 +968,9 @@ def estimate_kernel(
     if idx.shape[0] < 3:
         idx = np.arange(n)
     obj = pts[idx]
-    # a polygon's edge pixels often read nothing (edge drop-outs): add the half pixel each side
-    # that spans between pixel centres miss; a bbox's edges are background, not the object
-    pixel_m = upper_median(obj[:, 2]) / fx if not is_bbox else 0.0
+    # spans between pixel centres miss half a pixel on each side of a silhouette (and its
+    # edge pixels often read nothing: edge drop-outs): add one pixel's footprint across
+    pixel_m = upper_median(obj[:, 2]) / fx
     axes, extents, centre = fit_box(obj, up, sigma, pixel_m)
     is_obj = np.zeros(n, np.bool_)
     is_obj[idx] = True
