@@ -164,6 +164,20 @@ def test_estimate_one_crop_and_a_dataset(jsonl_dataset: Path, tmp_path: Path) ->
     assert "not a PNG" in rows[3]["error"]
 
 
+def test_estimate_priors_are_options(jsonl_dataset: Path) -> None:
+    crop = str(jsonl_dataset / "depth" / "2.png")  # a tight mask: the door reaches its outline
+    tight = ["--polygon-margin", "0", "--truncation", "0", "--json"]
+    raw = json.loads(runner.invoke(app, ["estimate", crop, *tight]).output)
+    padded = json.loads(
+        runner.invoke(app, ["estimate", crop, "--polygon-margin", "0.1", "--json"]).output
+    )
+    assert "region_margin_removed" in padded["flags"]
+    assert "region_margin_removed" not in raw["flags"]
+    assert padded["front_area_m2"] == pytest.approx(raw["front_area_m2"] / 1.2**2, rel=1e-3)
+    res = runner.invoke(app, ["estimate", crop, "--bbox-margin", "2"])
+    assert res.exit_code == 2 and "bbox_margin" in res.output
+
+
 def test_estimate_errors_exit_non_zero(tmp_path: Path) -> None:
     bad = tmp_path / "x.png"
     bad.write_bytes(b"nope")

@@ -101,6 +101,16 @@ def test_detection_multipart_is_validated_and_explained(client: httpx.Client) ->
     assert "mug" in body["plausible_classes"]
 
 
+def test_detection_region_margin_is_per_request(client: httpx.Client) -> None:
+    depth, spec = _box_detection()  # a tight mask: the mug reaches its outline everywhere
+    tight = _post(client, depth, {**spec, "region_margin": 0}).json()["estimate"]
+    padded = _post(client, depth, {**spec, "region_margin": 0.1}).json()["estimate"]
+    assert "region_margin_removed" in padded["flags"]
+    assert "region_margin_removed" not in tight["flags"]
+    assert padded["front_area_m2"] == pytest.approx(tight["front_area_m2"] / 1.2**2, rel=1e-3)
+    _problem(_post(client, depth, {**spec, "region_margin": 1.5}), 422, "region_margin")
+
+
 def test_detection_json_form(client: httpx.Client) -> None:
     depth, spec = _box_detection(selection="never")
     spec["depth_png_base64"] = base64.b64encode(depth).decode()
