@@ -191,18 +191,19 @@ def prepare_crop(
             )
         if x0 == 0 or y0 == 0 or x1 == intrinsics.width or y1 == intrinsics.height:
             flags.append("touches_frame_border")
-    valid = np.asarray(depth, dtype=np.uint16) > 0
+    valid = depth > 0
     if mask is not None:
         if mask.shape != depth.shape:
             raise InvalidInput(f"the mask is {mask.shape}, the depth crop {depth.shape}")
         valid &= mask.astype(bool)
-    n_valid = int(valid.sum())
+    n_valid = int(np.count_nonzero(valid))
     if n_valid == 0:
         raise InvalidInput("the depth crop holds no reading (all pixels are 0 or masked out)")
     if n_valid < 0.3 * valid.size:
         flags.append("mostly_invalid")
-    z = depth.astype(np.float64) / depth_scale
-    zmax = float(z[valid].max())
+    z = np.divide(depth, depth_scale, dtype=np.float64)
+    # without a mask every reading is valid, and 0 is the least value
+    zmax = float((depth.max() if mask is None else depth[valid].max()) / depth_scale)
     if zmax > 100.0:
         raise InvalidInput(
             f"depth reaches {zmax:.0f} m with depth_scale {depth_scale:g}: wrong depth_scale?"
@@ -258,12 +259,12 @@ def estimate_size(
     metres. Raises :class:`~reasoner.errors.InvalidInput` on unusable input.
     """
     crop = prepare_crop(depth, depth_scale, intrinsics, crop_xyxy, mask, region)
-    return explain_crop(crop, priors)[0]
+    return _estimate(crop, priors)[0]
 
 
 def estimate_from_crop(crop: Crop, priors: CropPriors = DEFAULT_PRIORS) -> SizeEstimate:
     """:func:`estimate_size` on a checked :class:`Crop`."""
-    return explain_crop(crop, priors)[0]
+    return _estimate(crop, priors)[0]
 
 
 _FLAG_NAMES = (
@@ -280,6 +281,13 @@ def explain_crop(
     crop: Crop, priors: CropPriors = DEFAULT_PRIORS
 ) -> tuple[SizeEstimate, NDArray[np.float64], BoxFit]:
     """The estimate, the object's points ``(M, 3)`` and the fitted box (for plots)."""
+    est, pts, idx, box = _estimate(crop, priors)
+    return est, pts[idx], box
+
+
+def _estimate(
+    crop: Crop, priors: CropPriors
+) -> tuple[SizeEstimate, NDArray[np.float64], NDArray[np.int64], BoxFit]:
     h, w = crop.z.shape
     k = crop.intrinsics
     pts, idx, axes, extents, centre, bits, n_total = K.estimate_kernel(
@@ -316,7 +324,7 @@ def explain_crop(
         method="default",
         flags=flags,
     )
-    return est, pts[idx], box
+    return est, pts, idx, box
 
 
 def warm_up() -> None:

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 MAX_SAMPLE = 4000  # points estimated from; larger crops are sampled evenly in raster order
 MIN_POINTS = 20  # fewer points than this make no estimate worth trusting
 NOISE_ROWS = 48  # rows used to measure the depth noise ...
-NOISE_VALUES = 2000  # ... and at most about this many second differences (MAD is robust)
+NOISE_VALUES = 1000  # ... and at most about this many second differences (MAD is robust)
 SUPPORT_BAND = 0.3  # bottom fraction of the crop in which a support plane is sought
 SUPPORT_MAX_TILT_DEG = 35.0  # the camera may pitch; the support plane stays near-horizontal
 SUPPORT_MIN_FRACTION = 0.04  # a plane holding fewer points is not a support
@@ -53,7 +53,7 @@ REACH_BAND = 0.02  # a bbox's edge band, as a share of its size, for "the object
 REACH_SHARE = 0.5  # the object reaches an edge when it holds this share of its band
 EXTENT_PCT = 0.5  # percentile clipping of extents, each side
 ANGLE_STEP_DEG = 6.0  # coarse orientation search step, refined to a sixth of it
-ANGLE_SUBSAMPLE = 500  # points used to search the rectangle's orientation
+ANGLE_SUBSAMPLE = 250  # points used to search the rectangle's orientation
 
 # Width of the central (100 - 2 EXTENT_PCT)% of a unit Gaussian: noise's share of a span.
 GAUSS_SPAN = 2.0 * NormalDist().inv_cdf(1.0 - EXTENT_PCT / 100.0)
@@ -70,6 +70,7 @@ FLAG_REACH_BOTTOM = 128
 FLAG_TOO_FEW = 256
 
 _COS_SUPPORT = math.cos(math.radians(SUPPORT_MAX_TILT_DEG))
+_NO_EDGES = (np.zeros(1, np.int64),) * 4  # a bbox's edges are its sides
 _COS_BACKING = math.cos(math.radians(BACKING_MAX_TILT_DEG))
 
 
@@ -236,15 +237,13 @@ def _fit_plane(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.
 
 
 @njit(cache=True)
-def _int_span(v: NDArray[np.int64], size: int) -> float:
-    """The 2-98 percentile span of integer pixel coordinates in ``[0, size)``."""
-    counts = np.zeros(size, np.int64)
-    for x in v:
-        counts[x] += 1
-    n = v.shape[0]
+def _hist_span(counts: NDArray[np.int64], n: int) -> float:
+    """The 2-98 percentile span of ``n`` integer coordinates given their histogram."""
+    if n == 0:
+        return 0.0
     lo_rank, hi_rank = int(0.02 * (n - 1)), int(0.98 * (n - 1))
     seen, lo, hi = 0, -1, 0
-    for i in range(size):
+    for i in range(counts.shape[0]):
         seen += counts[i]
         if lo < 0 and seen > lo_rank:
             lo = i
@@ -252,6 +251,15 @@ def _int_span(v: NDArray[np.int64], size: int) -> float:
             hi = i
             break
     return float(hi - lo)
+
+
+@njit(cache=True)
+def _int_span(v: NDArray[np.int64], size: int) -> float:
+    """The 2-98 percentile span of integer pixel coordinates in ``[0, size)``."""
+    counts = np.zeros(size, np.int64)
+    for x in v:
+        counts[x] += 1
+    return _hist_span(counts, v.shape[0])
 
 
 @njit(cache=True)
@@ -388,26 +396,66 @@ def _plane_distance(
 
 
 @njit(cache=True)
+def _gather(pts: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """``pts[mask]`` for ``(N, 3)`` points, in one pass."""
+    n = 0
+    for m in mask:
+        if m:
+            n += 1
+    out = np.empty((n, 3))
+    j = 0
+    for i in range(mask.shape[0]):
+        if mask[i]:
+            out[j, 0], out[j, 1], out[j, 2] = pts[i, 0], pts[i, 1], pts[i, 2]
+            j += 1
+    return out
+
+
+@njit(cache=True)
+def _within(
+    pts: NDArray[np.float64], p0: NDArray[np.float64], n: NDArray[np.float64], tol: float
+) -> NDArray[np.bool_]:
+    """Which of ``(N, 3)`` points lie within ``tol`` of the plane through ``p0`` normal to ``n``."""
+    off = p0[0] * n[0] + p0[1] * n[1] + p0[2] * n[2]
+    out = np.empty(pts.shape[0], np.bool_)
+    for i in range(pts.shape[0]):
+        out[i] = abs(pts[i, 0] * n[0] + pts[i, 1] * n[1] + pts[i, 2] * n[2] - off) < tol
+    return out
+
+
+@njit(cache=True)
 def support_plane(
     pts: NDArray[np.float64], rows: NDArray[np.int64], height: int, sigma: float
 ) -> tuple[bool, NDArray[np.bool_], NDArray[np.float64]]:
     """Inliers and upward normal of a receding near-horizontal plane (floor, desk top) in the
     crop's bottom band. ``pts``: ``(N, 3)``; ``rows``: their rows; ``height``: crop rows."""
-    none = (False, np.zeros(pts.shape[0], np.bool_), np.zeros(3))
+    n_pts = pts.shape[0]
+    none = (False, np.zeros(n_pts, np.bool_), np.zeros(3))
     band = rows >= (1.0 - SUPPORT_BAND) * height
-    cand = pts[band]
-    if cand.shape[0] < max(MIN_POINTS, SUPPORT_MIN_FRACTION * pts.shape[0]):
-        return none
     # a floor or desk top below the object comes nearer row by row: without that trend in
     # the band there is no support to find (and no need for RANSAC)
-    br = rows[band].astype(np.float64)
-    bz = cand[:, 2]
-    if br.max() == br.min() or bz.max() == bz.min():
+    nb = 0
+    sr = sz = 0.0
+    for i in range(n_pts):
+        if band[i]:
+            nb += 1
+            sr += rows[i]
+            sz += pts[i, 2]
+    if nb < max(MIN_POINTS, SUPPORT_MIN_FRACTION * n_pts):
         return none
-    dr, dz = br - br.mean(), bz - bz.mean()
-    corr = (dr * dz).sum() / math.sqrt((dr * dr).sum() * (dz * dz).sum())
-    if corr > SUPPORT_MAX_ROW_DEPTH_CORR:
+    mr, mz = sr / nb, sz / nb
+    srr = szz = srz = 0.0
+    for i in range(n_pts):
+        if band[i]:
+            dr, dz = rows[i] - mr, pts[i, 2] - mz
+            srr += dr * dr
+            szz += dz * dz
+            srz += dr * dz
+    if srr == 0.0 or szz == 0.0:
         return none
+    if srz / math.sqrt(srr * szz) > SUPPORT_MAX_ROW_DEPTH_CORR:
+        return none
+    cand = _gather(pts, band)
     tol = SUPPORT_TOL_M + 3.0 * sigma
     step = max(1, cand.shape[0] // SUPPORT_SCORE_POINTS)
     found, p0, n, _ = _best_plane(cand, cand[::step], tol, _COS_SUPPORT, 1)
@@ -415,28 +463,36 @@ def support_plane(
         return none
     # refine by least squares on the hypothesis' inliers: triples from a narrow strip tilt
     # the plane, and the noise tolerance lets a tilted plane keep most of the strip
-    band_in = cand[np.abs(_plane_distance(cand, p0, n)) < tol]
+    band_in = _gather(cand, _within(cand, p0, n, tol))
     if band_in.shape[0] >= 3:
         p0, n = _fit_plane(band_in)
         if abs(n[1]) < _COS_SUPPORT:
             return none
-    inl = np.abs(_plane_distance(pts, p0, n)) < tol
-    frac = inl.mean()
+    inl = _within(pts, p0, n, tol)
+    n_in = 0
+    n_in_band = 0
+    for i in range(n_pts):
+        if inl[i]:
+            n_in += 1
+            if band[i]:
+                n_in_band += 1
+    frac = n_in / n_pts
     if frac < SUPPORT_MIN_FRACTION or frac > 0.8:
-        return none
-    # a floor or desk top recedes from the camera: its inliers span depth, unlike a
-    # horizontal slice through an upright object (which only spans noise)
-    zin = pts[inl, 2]
-    if _quantile(zin, 0.9) - _quantile(zin, 0.1) < max(0.15, 6.0 * sigma):
         return none
     # ... and covers an area, not a line: a plane through one edge of an upright face has
     # inliers only along that edge
-    if inl[band].mean() < SUPPORT_MIN_BAND_SHARE:
+    if n_in_band / nb < SUPPORT_MIN_BAND_SHARE:
         return none
-    flat = pts[inl] - p0
-    proj = _dot(flat, n)
-    for a in range(3):
-        flat[:, a] -= proj * n[a]
+    # a floor or desk top recedes from the camera: its inliers span depth, unlike a
+    # horizontal slice through an upright object (which only spans noise)
+    flat = _gather(pts, inl)
+    zin = flat[:, 2].copy()
+    if _quantile(zin, 0.9) - _quantile(zin, 0.1) < max(0.15, 6.0 * sigma):
+        return none
+    for i in range(flat.shape[0]):
+        d = (flat[i, 0] - p0[0]) * n[0] + (flat[i, 1] - p0[1]) * n[1] + (flat[i, 2] - p0[2]) * n[2]
+        for a in range(3):
+            flat[i, a] -= p0[a] + d * n[a]
     vals, _ = _eigh3(_covariance(flat))  # in-plane spreads: the two larger eigenvalues
     if math.sqrt(max(vals[1], 0.0)) < SUPPORT_MIN_WIDTH_RATIO * math.sqrt(max(vals[2], 0.0)):
         return none
@@ -469,27 +525,40 @@ def backing_plane(
     Not found when the object is flush with the wall (a sign): removing the wall would
     remove the object.
     """
-    none = (False, np.zeros(pts.shape[0], np.bool_))
-    border = keep & _on_border(rows, cols, h, w)
-    cand = pts[border]
+    n_pts = pts.shape[0]
+    none = (False, np.zeros(n_pts, np.bool_))
+    cand = _gather(pts, keep & _on_border(rows, cols, h, w))
     if cand.shape[0] < MIN_POINTS:
         return none
     tol = SUPPORT_TOL_M + 3.0 * sigma
     found, p0, n, count = _best_plane(cand, cand, tol, _COS_BACKING, 2)
     if not found or count < BACKING_MIN_SHARE * cand.shape[0]:
         return none
-    p0, n = _fit_plane(cand[np.abs(_plane_distance(cand, p0, n)) < tol])
+    p0, n = _fit_plane(_gather(cand, _within(cand, p0, n, tol)))
     if n[2] > 0:
         n = -n  # towards the camera
-    height = _plane_distance(pts, p0, n)
-    behind = keep & (height < tol)
-    rest = keep & ~behind
-    n_rest = rest.sum()
-    if n_rest < max(MIN_POINTS, BACKING_MIN_REST * keep.sum()):
+    off = p0[0] * n[0] + p0[1] * n[1] + p0[2] * n[2]
+    behind = np.zeros(n_pts, np.bool_)
+    rest_height = np.empty(n_pts)
+    rest_rows = np.empty(n_pts, np.int64)
+    rest_cols = np.empty(n_pts, np.int64)
+    n_keep = 0
+    n_rest = 0
+    for i in range(n_pts):
+        if not keep[i]:
+            continue
+        n_keep += 1
+        height = pts[i, 0] * n[0] + pts[i, 1] * n[1] + pts[i, 2] * n[2] - off
+        if height < tol:
+            behind[i] = True
+        else:
+            rest_height[n_rest], rest_rows[n_rest], rest_cols[n_rest] = height, rows[i], cols[i]
+            n_rest += 1
+    if n_rest < max(MIN_POINTS, BACKING_MIN_REST * n_keep):
         return none
-    if upper_median(height[rest]) < max(BACKING_MIN_HEIGHT_M, 2.0 * tol):
+    if upper_median(rest_height[:n_rest]) < max(BACKING_MIN_HEIGHT_M, 2.0 * tol):
         return none
-    if not _spans(rows[rest], cols[rest], h, w):
+    if not _spans(rest_rows[:n_rest], rest_cols[:n_rest], h, w):
         return none
     return True, behind
 
@@ -532,6 +601,7 @@ def far_ring(
     rows: NDArray[np.int64],
     cols: NDArray[np.int64],
     sigma: float,
+    edges: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]],
 ) -> NDArray[np.bool_]:
     """Which sample pixels of a polygon's outline ring see what lies behind the object.
 
@@ -540,7 +610,7 @@ def far_ring(
     the nearest reading around it is such background.
     """
     h, w = z.shape
-    first, last, top, bottom = outline(valid)
+    first, last, top, bottom = edges  # outline(valid)
     thr = max(FAR_MIN_STEP_M, FAR_NOISE_SIGMAS * sigma)
     r_ = FAR_WINDOW_PX
     far = np.zeros(rows.shape[0], np.bool_)
@@ -576,8 +646,11 @@ def layers(z: NDArray[np.float64], sigma: float) -> tuple[NDArray[np.int64], int
     med = upper_median(z)
     bw = max(0.01, LAYER_REL_BIN * med, sigma)
     lo = z.min()
-    bins = np.floor((z - lo) / bw).astype(np.int64)
-    nb = bins.max() + 1
+    bins = np.empty(n_pts, np.int64)
+    nb = 0
+    for i in range(n_pts):
+        bins[i] = math.floor((z[i] - lo) / bw)
+        nb = max(nb, bins[i] + 1)
     counts = np.zeros(nb)
     for b in bins:
         counts[b] += 1.0
@@ -590,21 +663,23 @@ def layers(z: NDArray[np.float64], sigma: float) -> tuple[NDArray[np.int64], int
     gap = smooth < floor_count  # bins no layer holds
     cut = gap.copy()
     if nb >= 3:
-        empty = np.flatnonzero(gap)
-        start = 0
-        for i in range(1, nb - 1):
-            # valleys between peaks: only local minima can be one
-            if gap[i] or not (smooth[i] <= smooth[i - 1] and smooth[i] < smooth[i + 1]):
+        # the highest bin from each bin to the next gap (the peak right of a valley)
+        suffix = np.zeros(nb + 1)
+        for i in range(nb - 1, -1, -1):
+            suffix[i] = 0.0 if gap[i] else max(smooth[i], suffix[i + 1])
+        left_peak = 0.0  # the highest bin since the last gap or cut (left of a valley)
+        for i in range(nb):
+            if gap[i]:
+                left_peak = 0.0
                 continue
-            k = np.searchsorted(empty, i)
-            if k > 0:
-                start = max(start, empty[k - 1] + 1)
-            right_end = empty[k] if k < empty.shape[0] else nb
-            left_peak = smooth[start:i].max() if i > start else 0.0
-            right_peak = smooth[i + 1 : right_end].max() if right_end > i + 1 else 0.0
-            if smooth[i] < 0.25 * min(left_peak, right_peak):
-                cut[i] = True
-                start = i + 1
+            # valleys between peaks: only local minima can be one
+            if 0 < i < nb - 1 and smooth[i] <= smooth[i - 1] and smooth[i] < smooth[i + 1]:
+                right_peak = suffix[i + 1]
+                if smooth[i] < 0.25 * min(left_peak, right_peak):
+                    cut[i] = True
+                    left_peak = 0.0
+                    continue
+            left_peak = max(left_peak, smooth[i])
     bin_layer = np.zeros(nb, np.int64)
     label = 0
     for i in range(nb):
@@ -677,12 +752,18 @@ def choose_layer(
             best = i
     if len(big) < 2:
         return big[best]
+    # each layer's row and column histograms, in one pass, for its 2-98 percentile spans
+    row_hist = np.zeros((n_layers + 1, h), np.int64)
+    col_hist = np.zeros((n_layers + 1, w), np.int64)
+    for i in range(n):
+        row_hist[point_layer[i], rows[i]] += 1
+        col_hist[point_layer[i], cols[i]] += 1
     spanning = np.zeros(len(big), np.bool_)
     one_way = np.zeros(len(big), np.bool_)  # spans the region in at least one direction
     for i in range(len(big)):
-        sel = point_layer == big[i]
-        tall = _int_span(rows[sel], h) >= SPAN_MIN * h
-        wide = _int_span(cols[sel], w) >= SPAN_MIN * w
+        lab = big[i]
+        tall = _hist_span(row_hist[lab], size[lab]) >= SPAN_MIN * h
+        wide = _hist_span(col_hist[lab], size[lab]) >= SPAN_MIN * w
         spanning[i] = tall and wide
         one_way[i] = tall or wide
     pick = -1
@@ -763,27 +844,20 @@ def _hull_candidates(
     n = s1.shape[0]
     if n < 16:
         return s1, s2
-    # extremes, counter-clockwise: +x, +x+y, +y, -x+y, -x, -x-y, -y, +x-y
-    dirs = (
-        (1.0, 0.0),
-        (1.0, 1.0),
-        (0.0, 1.0),
-        (-1.0, 1.0),
-        (-1.0, 0.0),
-        (-1.0, -1.0),
-        (0.0, -1.0),
-        (1.0, -1.0),
-    )
+    # extremes, counter-clockwise: +x, +x+y, +y, -x+y, -x, -x-y, -y, +x-y (one pass)
+    best = np.full(8, -np.inf)
+    arg = np.zeros(8, np.int64)
+    for i in range(n):
+        x, y = s1[i], s2[i]
+        v = (x, x + y, y, y - x, -x, -x - y, -y, x - y)
+        for d in range(8):
+            if v[d] > best[d]:
+                best[d] = v[d]
+                arg[d] = i
     ex = np.empty(8)
     ey = np.empty(8)
     for d in range(8):
-        dx, dy = dirs[d]
-        best, arg = -np.inf, 0
-        for i in range(n):
-            v = dx * s1[i] + dy * s2[i]
-            if v > best:
-                best, arg = v, i
-        ex[d], ey[d] = s1[arg], s2[arg]
+        ex[d], ey[d] = s1[arg[d]], s2[arg[d]]
     keep = np.zeros(n, np.bool_)
     for i in range(n):
         inside = True
@@ -816,10 +890,16 @@ def fit_box(
     e1 = np.array([1.0, 0.0, 0.0]) - up * up[0]
     e1 /= math.sqrt((e1 * e1).sum())
     e2 = _cross(up, e1)
-    h_lo, h_hi = robust_range(_dot(pts, up))
+    n = pts.shape[0]
+    ph, p1, p2 = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
+        ph[i] = x * up[0] + y * up[1] + z * up[2]
+        p1[i] = x * e1[0] + y * e1[1] + z * e1[2]
+        p2[i] = x * e2[0] + y * e2[1] + z * e2[2]
+    h_lo, h_hi = robust_range(ph)
     height = _deconvolve(h_hi - h_lo, sigma * abs(up[2])) + pixel_m * (1.0 - abs(up[2]))
-    p1, p2 = _dot(pts, e1), _dot(pts, e2)
-    step = max(1, pts.shape[0] // ANGLE_SUBSAMPLE)
+    step = max(1, n // ANGLE_SUBSAMPLE)
     s1, s2 = p1[::step].copy(), p2[::step].copy()
     lo1, hi1 = robust_range(s1)
     lo2, hi2 = robust_range(s2)
@@ -831,8 +911,11 @@ def fit_box(
     ca, sa = math.cos(a), math.sin(a)
     dir_u = e1 * ca + e2 * sa
     dir_v = -e1 * sa + e2 * ca
-    u_lo, u_hi = robust_range(p1 * ca + p2 * sa)
-    v_lo, v_hi = robust_range(-p1 * sa + p2 * ca)
+    for i in range(n):  # reuse the buffers: u in ph, v in p1
+        u, v = p1[i] * ca + p2[i] * sa, p2[i] * ca - p1[i] * sa
+        ph[i], p1[i] = u, v
+    u_lo, u_hi = robust_range(ph)
+    v_lo, v_hi = robust_range(p1)
     su = _deconvolve(u_hi - u_lo, sigma * abs(dir_u[2])) + pixel_m * (1.0 - abs(dir_u[2]))
     sv = _deconvolve(v_hi - v_lo, sigma * abs(dir_v[2])) + pixel_m * (1.0 - abs(dir_v[2]))
     axes = np.empty((3, 3))
@@ -853,6 +936,7 @@ def reach(
     z_lo: float,
     z_hi: float,
     is_bbox: bool,
+    edges: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]],
 ) -> int:
     """Flags of the region's edges (left, right, top, bottom) that the object reaches.
 
@@ -878,7 +962,7 @@ def reach(
             if total[side] >= 3 and inside[side] >= REACH_SHARE * total[side]:
                 out |= bits[side]
         return out
-    first, last, top, bottom = outline(valid)
+    first, last, top, bottom = edges  # outline(valid)
     inside = np.zeros(4)
     total = np.zeros(4)
     for r in range(h):
@@ -935,9 +1019,10 @@ def estimate_kernel(
     keep = np.ones(n, np.bool_)
     up = np.array([0.0, -1.0, 0.0])
     flags = 0
+    edges = outline(valid) if not is_bbox else _NO_EDGES
     if not is_bbox:
         # a polygon already excludes what is around the object, but for its margin
-        far = far_ring(z, valid, rows, cols, sigma)
+        far = far_ring(z, valid, rows, cols, sigma, edges)
         n_far = far.sum()
         if n_far > 0 and n - n_far >= MIN_POINTS:
             keep &= ~far
@@ -956,7 +1041,7 @@ def estimate_kernel(
     if idx.shape[0] >= MIN_POINTS:
         point_layer, n_layers = layers(pts[idx, 2], sigma)
         if n_layers > 0:
-            border_points = int(_on_border(rows, cols, h, w).sum())
+            border_points = int(_on_border(rows, cols, h, w).sum()) if is_bbox else 0
             lab = choose_layer(
                 point_layer, n_layers, rows[idx], cols[idx], h, w, is_bbox, border_points
             )
@@ -974,5 +1059,6 @@ def estimate_kernel(
     axes, extents, centre = fit_box(obj, up, sigma, pixel_m)
     is_obj = np.zeros(n, np.bool_)
     is_obj[idx] = True
-    flags |= reach(valid, z, rows, cols, is_obj, obj[:, 2].min(), obj[:, 2].max(), is_bbox)
+    z_lo, z_hi = obj[:, 2].min(), obj[:, 2].max()
+    flags |= reach(valid, z, rows, cols, is_obj, z_lo, z_hi, is_bbox, edges)
     return pts, idx, axes, extents, centre, flags, n_total
