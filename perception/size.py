@@ -191,7 +191,7 @@ def prepare_crop(
             )
         if x0 == 0 or y0 == 0 or x1 == intrinsics.width or y1 == intrinsics.height:
             flags.append("touches_frame_border")
-    valid = depth > 0
+    valid = np.asarray(depth, dtype=np.uint16) > 0  # no copy: depth is uint16
     if mask is not None:
         if mask.shape != depth.shape:
             raise InvalidInput(f"the mask is {mask.shape}, the depth crop {depth.shape}")

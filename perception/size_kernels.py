@@ -69,8 +69,10 @@ FLAG_REACH_TOP = 64
 FLAG_REACH_BOTTOM = 128
 FLAG_TOO_FEW = 256
 
+Edges = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
+
 _COS_SUPPORT = math.cos(math.radians(SUPPORT_MAX_TILT_DEG))
-_NO_EDGES = (np.zeros(1, np.int64),) * 4  # a bbox's edges are its sides
+_NO_EDGES: Edges = (np.zeros(1, np.int64),) * 4  # a bbox's edges are its sides
 _COS_BACKING = math.cos(math.radians(BACKING_MAX_TILT_DEG))
 
 
@@ -565,7 +567,7 @@ def backing_plane(
 
 # --- polygon outline ------------------------------------------------------------------------
 @njit(cache=True)
-def outline(valid: NDArray[np.bool_]) -> tuple[NDArray[np.int64], ...]:
+def outline(valid: NDArray[np.bool_]) -> Edges:
     """First and last valid column of each row, first and last valid row of each column
     (``(H, W)`` mask; rows or columns without a valid pixel get 0 and the last index)."""
     h, w = valid.shape
@@ -601,7 +603,7 @@ def far_ring(
     rows: NDArray[np.int64],
     cols: NDArray[np.int64],
     sigma: float,
-    edges: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]],
+    edges: Edges,
 ) -> NDArray[np.bool_]:
     """Which sample pixels of a polygon's outline ring see what lies behind the object.
 
@@ -936,7 +938,7 @@ def reach(
     z_lo: float,
     z_hi: float,
     is_bbox: bool,
-    edges: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]],
+    edges: Edges,
 ) -> int:
     """Flags of the region's edges (left, right, top, bottom) that the object reaches.
 
