@@ -32,7 +32,7 @@ SUPPORT_MIN_WIDTH_RATIO = 0.08  # its inliers spread across as well as along the
 SUPPORT_TOL_M = 0.015  # inlier distance to a plane, plus three times the depth noise
 SUPPORT_MAX_ROW_DEPTH_CORR = -0.2  # a support's depth falls row by row (correlation)
 RANSAC_ITERS = 48  # plane hypotheses (three random points each)
-SUPPORT_SCORE_POINTS = 500  # points that score each support hypothesis
+SUPPORT_SCORE_POINTS = 250  # points that score each plane hypothesis (the fit refines it)
 BACKING_MAX_TILT_DEG = 60.0  # a wall behind the object faces the camera within this angle
 BACKING_MIN_SHARE = 0.6  # the wall holds this share of the border band's points
 BACKING_MIN_REST = 0.3  # ... and leaves at least this share of the points in front of it
@@ -533,8 +533,9 @@ def backing_plane(
     if cand.shape[0] < MIN_POINTS:
         return none
     tol = SUPPORT_TOL_M + 3.0 * sigma
-    found, p0, n, count = _best_plane(cand, cand, tol, _COS_BACKING, 2)
-    if not found or count < BACKING_MIN_SHARE * cand.shape[0]:
+    score = cand[:: max(1, cand.shape[0] // SUPPORT_SCORE_POINTS)]
+    found, p0, n, count = _best_plane(cand, score, tol, _COS_BACKING, 2)
+    if not found or count < BACKING_MIN_SHARE * score.shape[0]:
         return none
     p0, n = _fit_plane(_gather(cand, _within(cand, p0, n, tol)))
     if n[2] > 0:
