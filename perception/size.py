@@ -92,6 +92,7 @@ class CropPriors:
 
 DEFAULT_PRIORS = CropPriors()
 NO_PRIORS = CropPriors(0.0, 0.0, 0.0)
+_NO_MASK = np.zeros((1, 1), np.bool_)
 
 
 @dataclass(frozen=True)
@@ -191,19 +192,17 @@ def prepare_crop(
             )
         if x0 == 0 or y0 == 0 or x1 == intrinsics.width or y1 == intrinsics.height:
             flags.append("touches_frame_border")
-    valid = np.asarray(depth, dtype=np.uint16) > 0  # no copy: depth is uint16
-    if mask is not None:
-        if mask.shape != depth.shape:
-            raise InvalidInput(f"the mask is {mask.shape}, the depth crop {depth.shape}")
-        valid &= mask.astype(bool)
-    n_valid = int(np.count_nonzero(valid))
+    if mask is not None and mask.shape != depth.shape:
+        raise InvalidInput(f"the mask is {mask.shape}, the depth crop {depth.shape}")
+    inside = np.ascontiguousarray(mask, dtype=np.bool_) if mask is not None else _NO_MASK
+    z, valid, n_valid, top = K.read_depth(
+        np.ascontiguousarray(depth), float(depth_scale), inside, mask is not None
+    )
     if n_valid == 0:
         raise InvalidInput("the depth crop holds no reading (all pixels are 0 or masked out)")
     if n_valid < 0.3 * valid.size:
         flags.append("mostly_invalid")
-    z = np.divide(depth, depth_scale, dtype=np.float64)
-    # without a mask every reading is valid, and 0 is the least value
-    zmax = float((depth.max() if mask is None else depth[valid].max()) / depth_scale)
+    zmax = top / depth_scale
     if zmax > 100.0:
         raise InvalidInput(
             f"depth reaches {zmax:.0f} m with depth_scale {depth_scale:g}: wrong depth_scale?"

@@ -274,6 +274,29 @@ def _spans(rows: NDArray[np.int64], cols: NDArray[np.int64], h: int, w: int) -> 
 
 # --- sampling and noise ---------------------------------------------------------------------
 @njit(cache=True)
+def read_depth(
+    depth: NDArray[np.uint16], scale: float, mask: NDArray[np.bool_], use_mask: bool
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], int, int]:
+    """Metric depth (``(H, W)`` metres), the valid pixels (a reading, inside ``mask`` when
+    ``use_mask``), their number and the largest valid raw reading, in one pass."""
+    h, w = depth.shape
+    z = np.empty((h, w))
+    valid = np.empty((h, w), np.bool_)
+    n_valid = 0
+    top = 0
+    for r in range(h):
+        for c in range(w):
+            d = depth[r, c]
+            z[r, c] = d / scale
+            ok = d > 0 and (not use_mask or mask[r, c])
+            valid[r, c] = ok
+            if ok:
+                n_valid += 1
+                top = max(top, int(d))
+    return z, valid, n_valid, top
+
+
+@njit(cache=True)
 def sample_points(
     z: NDArray[np.float64],
     valid: NDArray[np.bool_],
