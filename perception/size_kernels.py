@@ -792,42 +792,42 @@ def choose_layer(
         wide = _hist_span(col_hist[lab], size[lab]) >= SPAN_MIN * w
         spanning[i] = tall and wide
         one_way[i] = tall or wide
-    pick = -1
-    share = np.zeros(len(big))
+    big_score = np.array([score[lab] for lab in big])
+    border_total = max(1.0, float(border_here.sum()), float(border_points))
+    off_border = np.array([on_border[lab] / border_total < BACKGROUND_BORDER_SHARE for lab in big])
     if background_aware:
         # a bbox is drawn around its object: a layer that spans it without lining its
         # border (which is what lies behind the object) is the object
-        border_total = max(1.0, float(border_here.sum()), float(border_points))
-        for i in range(len(big)):
-            share[i] = on_border[big[i]] / border_total
-            better = pick < 0 or score[big[i]] > score[big[pick]]
-            if share[i] < BACKGROUND_BORDER_SHARE and spanning[i] and better:
-                pick = i
+        pick = _best_of(spanning & off_border, big_score)
         if pick >= 0:
             return big[pick]
     if not one_way[best]:
         # what explains the centre reaches across the region neither way: an occluder in
         # front of the object, which spans its region (and, flush with its wall, lines a
         # bbox's border)
-        for i in range(len(big)):
-            if spanning[i] and (pick < 0 or score[big[i]] > score[big[pick]]):
-                pick = i
+        pick = _best_of(spanning, big_score)
         if pick >= 0:
             return big[pick]
-    if not background_aware:
-        return big[best]
-    if best > 0 and share[best] >= BACKGROUND_BORDER_SHARE:
+    if background_aware and best > 0 and not off_border[best]:
         # the wall seen through a lamp or a chair: a nearer layer off the border wins if it
         # reaches across the box one way (a pole, legs); one that does not is an occluder
         # in front of an object flush with its wall
-        for i in range(best):
-            central = score[big[i]] >= NEARER_MIN_SCORE * score[big[best]]
-            better = pick < 0 or score[big[i]] > score[big[pick]]
-            if share[i] < BACKGROUND_BORDER_SHARE and central and one_way[i] and better:
-                pick = i
+        nearer = np.arange(len(big)) < best
+        central = big_score >= NEARER_MIN_SCORE * big_score[best]
+        pick = _best_of(nearer & off_border & central & one_way, big_score)
         if pick >= 0:
             return big[pick]
     return big[best]
+
+
+@njit(cache=True)
+def _best_of(ok: NDArray[np.bool_], score: NDArray[np.float64]) -> int:
+    """The index of the highest ``score`` where ``ok`` (the first of equals), or -1."""
+    pick = -1
+    for i in range(ok.shape[0]):
+        if ok[i] and (pick < 0 or score[i] > score[pick]):
+            pick = i
+    return pick
 
 
 # --- the box --------------------------------------------------------------------------------
@@ -971,12 +971,10 @@ def reach(
     a polygon's are its outline (the share of outline pixels at the object's depth).
     """
     h, w = valid.shape
-    bits = (FLAG_REACH_LEFT, FLAG_REACH_RIGHT, FLAG_REACH_TOP, FLAG_REACH_BOTTOM)
-    out = 0
+    inside = np.zeros(4)  # of the points on each edge, the object's
+    total = np.zeros(4)
     if is_bbox:
         bw, bh = max(1, round(REACH_BAND * w)), max(1, round(REACH_BAND * h))
-        inside = np.zeros(4)
-        total = np.zeros(4)
         for i in range(rows.shape[0]):
             r, c = rows[i], cols[i]
             for side, d, b in ((0, c, bw), (1, w - 1 - c, bw), (2, r, bh), (3, h - 1 - r, bh)):
@@ -984,25 +982,22 @@ def reach(
                     total[side] += 1
                     if is_obj[i]:
                         inside[side] += 1
-        for side in range(4):
-            if total[side] >= 3 and inside[side] >= REACH_SHARE * total[side]:
-                out |= bits[side]
-        return out
-    first, last, top, bottom = edges  # outline(valid)
-    inside = np.zeros(4)
-    total = np.zeros(4)
-    for r in range(h):
-        for side, c in ((0, first[r]), (1, last[r])):
-            if valid[r, c]:
-                total[side] += 1
-                if z_lo <= z[r, c] <= z_hi:
-                    inside[side] += 1
-    for c in range(w):
-        for side, r in ((2, top[c]), (3, bottom[c])):
-            if valid[r, c]:
-                total[side] += 1
-                if z_lo <= z[r, c] <= z_hi:
-                    inside[side] += 1
+    else:
+        first, last, top, bottom = edges
+        for r in range(h):
+            for side, c in ((0, first[r]), (1, last[r])):
+                if valid[r, c]:
+                    total[side] += 1
+                    if z_lo <= z[r, c] <= z_hi:
+                        inside[side] += 1
+        for c in range(w):
+            for side, r in ((2, top[c]), (3, bottom[c])):
+                if valid[r, c]:
+                    total[side] += 1
+                    if z_lo <= z[r, c] <= z_hi:
+                        inside[side] += 1
+    bits = (FLAG_REACH_LEFT, FLAG_REACH_RIGHT, FLAG_REACH_TOP, FLAG_REACH_BOTTOM)
+    out = 0
     for side in range(4):
         if total[side] >= 3 and inside[side] >= REACH_SHARE * total[side]:
             out |= bits[side]
