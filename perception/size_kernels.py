@@ -152,15 +152,6 @@ def _quantile(x: NDArray[np.float64], q: float) -> float:
 
 
 @njit(cache=True)
-def _dot(pts: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``pts @ v`` for ``(N, 3)`` points (a loop: numba's matmul would need SciPy's BLAS)."""
-    out = np.empty(pts.shape[0])
-    for i in range(pts.shape[0]):
-        out[i] = pts[i, 0] * v[0] + pts[i, 1] * v[1] + pts[i, 2] * v[2]
-    return out
-
-
-@njit(cache=True)
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
@@ -414,13 +405,6 @@ def _best_plane(
 
 
 @njit(cache=True)
-def _plane_distance(
-    pts: NDArray[np.float64], p0: NDArray[np.float64], n: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    return _dot(pts, n) - (p0[0] * n[0] + p0[1] * n[1] + p0[2] * n[2])
-
-
-@njit(cache=True)
 def _gather(pts: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.float64]:
     """``pts[mask]`` for ``(N, 3)`` points, in one pass."""
     n = 0
@@ -636,7 +620,7 @@ def far_ring(
     the nearest reading around it is such background.
     """
     h, w = z.shape
-    first, last, top, bottom = edges  # outline(valid)
+    first, last, top, bottom = edges
     thr = max(FAR_MIN_STEP_M, FAR_NOISE_SIGMAS * sigma)
     r_ = FAR_WINDOW_PX
     far = np.zeros(rows.shape[0], np.bool_)
