@@ -1,8 +1,9 @@
 """Compiled numeric kernels of the default size estimator (see :mod:`perception.size`).
 
 Every function is a pure function over numpy arrays, compiled once by numba (and cached on
-disk), so that a crop costs tens of microseconds rather than the milliseconds that a chain
-of small numpy calls costs. Units: metres for coordinates and depth, pixels for rows and
+disk), so that a crop costs 0.1-0.4 ms rather than the milliseconds that a chain of small
+numpy calls cost; loops stand in for numpy's matrix products so that no BLAS or LAPACK is
+needed. Units: metres for coordinates and depth, pixels for rows and
 columns; the camera frame has x right, y down, z forward.
 
 The parameters below say what they stand for and why they have their value; the priors
