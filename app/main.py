@@ -91,7 +91,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             )
         sys.setswitchinterval(settings.gil_switch_interval_s)
         kb, path, remote = await asyncio.to_thread(open_store, settings)
-        await asyncio.to_thread(warm_up)  # the size kernels, for requests run in threads
         holder = KBHolder(kb, path)
         app.state.kb = holder
         app.state.settings = settings
@@ -102,7 +101,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             from app.compute import ComputePool
 
             compute = ComputePool(settings.compute_processes)
-            await asyncio.to_thread(compute.warm, kb, holder.generation)
+            await asyncio.to_thread(compute.warm, kb, holder.generation)  # workers warm up
+        else:
+            await asyncio.to_thread(warm_up)  # the size kernels, for requests run in threads
         app.state.compute = compute
         watcher = None
         if remote is not None:
