@@ -212,6 +212,8 @@ def _priors(
     bbox_margin: float | None = None,
     polygon_margin: float | None = None,
     truncation: float | None = None,
+    bbox_margin_px: float | None = None,
+    polygon_margin_px: float | None = None,
 ) -> Any:
     """The size priors of the settings (FITMEASURE_SIZE_*), with the options' overrides."""
     from app.settings import get_settings
@@ -223,6 +225,8 @@ def _priors(
             base.bbox_margin if bbox_margin is None else bbox_margin,
             base.polygon_margin if polygon_margin is None else polygon_margin,
             base.truncation if truncation is None else truncation,
+            base.bbox_margin_px if bbox_margin_px is None else bbox_margin_px,
+            base.polygon_margin_px if polygon_margin_px is None else polygon_margin_px,
         )
     except FitMeasureError as exc:
         _fail(str(exc), 2)
@@ -263,10 +267,16 @@ def estimate(
         float | None, typer.Option(help="How far a bbox runs past its object, each side (0.06).")
     ] = None,
     polygon_margin: Annotated[
-        float | None, typer.Option(help="How far a polygon runs past it, each side (0.035).")
+        float | None, typer.Option(help="How far a polygon runs past it, each side (0.01).")
+    ] = None,
+    bbox_margin_px: Annotated[
+        float | None, typer.Option(help="... and in pixels, each side (0).")
+    ] = None,
+    polygon_margin_px: Annotated[
+        float | None, typer.Option(help="... and in pixels, each side (1).")
     ] = None,
     truncation: Annotated[
-        float | None, typer.Option(help="Extension of an object cut by the frame, a side (0.25).")
+        float | None, typer.Option(help="Extension of an object cut by the frame, a side (0.2).")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -274,7 +284,7 @@ def estimate(
 
     The default method takes a region's typical margin off where depth cannot tell where
     the object ends, and extends an object cut by the frame border (see CropPriors); set the
-    three priors to 0 for tight masks and no extrapolation.
+    priors to 0 for tight masks and no extrapolation.
     """
     from perception.camera import KMI_ASTRA, Intrinsics
     from perception.depth import decode_depth_png, decode_mask_png
@@ -286,7 +296,7 @@ def estimate(
             _fail("--dataset needs --out FILE.jsonl", 2)
             return
         dets = _read_dataset(dataset)
-        priors = _priors(bbox_margin, polygon_margin, truncation)
+        priors = _priors(bbox_margin, polygon_margin, truncation, bbox_margin_px, polygon_margin_px)
         results = _progress_estimates(dets, method, workers, priors)
         errors = 0
         with out.open("w") as fh:
@@ -320,7 +330,9 @@ def estimate(
         else:
             from perception.size import estimate_size
 
-            priors = _priors(bbox_margin, polygon_margin, truncation)
+            priors = _priors(
+                bbox_margin, polygon_margin, truncation, bbox_margin_px, polygon_margin_px
+            )
             est = estimate_size(arr, depth_scale, intr, crop, m, region, priors)
     except (FitMeasureError, OSError) as exc:
         _fail(str(exc))

@@ -96,9 +96,11 @@ def run_detection(
     depth = decode_depth_png(depth_png, limits.max_pixels)
     mask = decode_mask_png(mask_png, depth.shape, limits.max_pixels) if mask_png else None
     priors = limits.priors
+    field = "bbox_margin" if spec.region == "bbox" else "polygon_margin"
     if spec.region_margin is not None:
-        field = "bbox_margin" if spec.region == "bbox" else "polygon_margin"
         priors = dataclasses.replace(priors, **{field: spec.region_margin})
+    if spec.region_margin_px is not None:
+        priors = dataclasses.replace(priors, **{f"{field}_px": spec.region_margin_px})
     est = estimate_size(depth, spec.depth_scale, intr, spec.crop_xyxy, mask, spec.region, priors)
     config = config_for(spec, defaults)
     outcome = validate_ranking(kb, ranking, measurement_of(est), config)

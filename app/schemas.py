@@ -7,6 +7,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from perception.size import MAX_MARGIN_PX
 from reasoner.pipeline import Mode
 from reasoner.qualities import Area, AspectRatio, FeatureSet, Thickness
 from reasoner.ranking import ScoreKind
@@ -72,6 +73,14 @@ class DetectionIn(BaseModel):
         "object's extent; taken off where depth cannot tell where the object ends. Default: the "
         "service's (FITMEASURE_SIZE_BBOX_MARGIN / FITMEASURE_SIZE_POLYGON_MARGIN); 0 for a tight "
         "mask.",
+    )
+    region_margin_px: float | None = Field(
+        None,
+        ge=0,
+        le=MAX_MARGIN_PX,
+        description="A further margin in pixels on each side, whatever the object's size. "
+        "Default: the service's (FITMEASURE_SIZE_BBOX_MARGIN_PX / "
+        "FITMEASURE_SIZE_POLYGON_MARGIN_PX); 0 for a tight mask.",
     )
     features: FeatureSet | None = None
     mode: Mode | None = None

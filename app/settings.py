@@ -10,7 +10,7 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from ontology import KMI_ONTOLOGY
-from perception.size import DEFAULT_PRIORS, CropPriors
+from perception.size import DEFAULT_PRIORS, MAX_MARGIN_PX, CropPriors
 from reasoner.pipeline import Mode, ReasonerConfig
 from reasoner.qualities import FeatureSet
 from reasoner.selection import SelectionRule
@@ -64,6 +64,12 @@ class Settings(BaseSettings):
     size_polygon_margin: float = Field(
         DEFAULT_PRIORS.polygon_margin, ge=0, le=1, description="How far a polygon runs past it."
     )
+    size_bbox_margin_px: float = Field(
+        DEFAULT_PRIORS.bbox_margin_px, ge=0, le=MAX_MARGIN_PX, description="... and in pixels."
+    )
+    size_polygon_margin_px: float = Field(
+        DEFAULT_PRIORS.polygon_margin_px, ge=0, le=MAX_MARGIN_PX, description="... and in pixels."
+    )
     size_truncation: float = Field(
         DEFAULT_PRIORS.truncation, ge=0, le=1, description="How much longer a cut object is."
     )
@@ -106,7 +112,13 @@ class Settings(BaseSettings):
 
     def crop_priors(self) -> CropPriors:
         """The size estimator's priors these settings describe."""
-        return CropPriors(self.size_bbox_margin, self.size_polygon_margin, self.size_truncation)
+        return CropPriors(
+            self.size_bbox_margin,
+            self.size_polygon_margin,
+            self.size_truncation,
+            self.size_bbox_margin_px,
+            self.size_polygon_margin_px,
+        )
 
     def reasoner_config(self) -> ReasonerConfig:
         """The reasoner configuration these settings describe."""

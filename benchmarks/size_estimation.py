@@ -7,14 +7,19 @@ both methods on the crops both can run (the paper's pipeline only on crops of at
 then the default on all crops, with and without its priors about regions, beside the
 ceiling that true extents reach under the same definition of front area; then how the
 default scales with crop size on one core. Both methods run in this one process, one after
-the other, so their times are comparable.
+the other, so their times are comparable. ``--cross-validate`` also chooses the priors about
+regions (polygon margin, truncation) on each half of the split and scores them on the other,
+which tells how much of the default's accuracy comes from having chosen them there.
 
     .venv/bin/python benchmarks/size_estimation.py [--bench DIR] [--paper-max-points 8000]
+        [--paper-large N] [--cross-validate]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import os
 import sys
 import time
@@ -36,7 +41,9 @@ from perception.size import (  # noqa: E402
     DEFAULT_PRIORS,
     NO_PRIORS,
     CropPriors,
+    estimate_from_crop,
     estimate_size,
+    prepare_crop,
     warm_up,
 )
 from reasoner.dataset import Detection, read_jsonl  # noqa: E402
@@ -114,6 +121,50 @@ def summarise(
     return out
 
 
+# the priors tried by --cross-validate (the bbox margin is measured, not chosen)
+CV_POLYGON_MARGIN = (0.0, 0.01, 0.02, 0.035)
+CV_POLYGON_MARGIN_PX = (0.0, 1.0, 2.0)
+CV_TRUNCATION = (0.15, 0.2, 0.25, 0.3)
+
+
+def cross_validate(dets: list[Detection]) -> None:
+    """Choose the polygon margin and truncation on each half (by position) and score the
+    choice on the other half: accuracy on data the priors were not chosen on."""
+    crops = []
+    for d in dets:
+        depth, intr = _load(d)
+        crops.append(prepare_crop(depth, d.depth_scale, intr, d.crop_xyxy, None, d.region))
+    truth = np.array([area_bin(d.true_front_area_m2 or 0) for d in dets])
+    grid = list(itertools.product(CV_POLYGON_MARGIN, CV_POLYGON_MARGIN_PX, CV_TRUNCATION))
+    ok = {}
+    for m, px, tr in grid:
+        priors = dataclasses.replace(
+            DEFAULT_PRIORS, polygon_margin=m, polygon_margin_px=px, truncation=tr
+        )
+        bins = [area_bin(estimate_from_crop(c, priors).front_area_m2) for c in crops]
+        ok[(m, px, tr)] = np.array(bins) == truth
+    half = np.arange(len(dets)) % 2 == 0
+    held = []
+    for name, train in (("even", half), ("odd", ~half)):
+        best = max(grid, key=lambda g: (ok[g][train].mean(), g == _default_grid_point()))
+        held.append(ok[best][~train].mean())
+        print(
+            f"  chosen on the {name} half: polygon margin {best[0]:g} + {best[1]:g} px, "
+            f"truncation {best[2]:g}: {ok[best][train].mean():.3f} there, "
+            f"{ok[best][~train].mean():.3f} on the other half"
+        )
+    default = ok[_default_grid_point()]
+    print(
+        f"  held-out accuracy {np.mean(held):.3f} (mean of the two halves); the defaults "
+        f"score {default.mean():.3f} on the whole split"
+    )
+
+
+def _default_grid_point() -> tuple[float, float, float]:
+    p = DEFAULT_PRIORS
+    return (p.polygon_margin, p.polygon_margin_px, p.truncation)
+
+
 def points(det: Detection) -> int:
     depth, _ = _load(det)
     return int((depth > 0).sum())
@@ -136,6 +187,11 @@ def main() -> None:
         type=int,
         default=0,
         help="Also time the paper's pipeline on this many larger crops (10k-60k points; slow).",
+    )
+    parser.add_argument(
+        "--cross-validate",
+        action="store_true",
+        help="Choose the region priors on each half of the split, score them on the other.",
     )
     args = parser.parse_args()
     dets = list(read_jsonl(args.bench))[: args.limit]
@@ -184,6 +240,10 @@ def main() -> None:
             ratio = t_paper / t_ours
             ms = t_ours * 1e3
             print(f"  {n} points: paper {t_paper:.2f} s, default {ms:.2f} ms ({ratio:.0f}x)")
+
+    if args.cross_validate:
+        print("\nthe region priors chosen on one half of the split, scored on the other:")
+        cross_validate(dets)
 
     print("\nscaling of the default on synthetic noisy crops (one core):")
     rng = np.random.default_rng(0)

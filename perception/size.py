@@ -42,6 +42,7 @@ from reasoner.errors import InvalidInput
 
 __all__ = [
     "DEFAULT_PRIORS",
+    "MAX_MARGIN_PX",
     "MAX_SAMPLE",
     "MIN_POINTS",
     "NO_PRIORS",
@@ -64,35 +65,58 @@ class CropPriors:
     """What a region says about its object beyond depth.
 
     ``bbox_margin``, ``polygon_margin``: how far a region runs past its object on each side,
-    as a share of the object's extent. Taken off only where the object reaches the region's
-    edge, so that depth cannot tell where the object ends (a sign flush with its wall; a
-    tight mask of a box). ``truncation``: how much longer than its visible part an object
-    cut by the frame border is, per cut side, in the median; added only on the axis it is
-    cut on.
+    as a share of the object's extent; ``bbox_margin_px``, ``polygon_margin_px``: a further
+    margin in pixels, whatever the object's size. Taken off only where the object reaches the
+    region's edge, so that depth cannot tell where the object ends (a sign flush with its
+    wall; a tight mask of a box). ``truncation``: how much longer than its visible part an
+    object cut by the frame border is, per cut side, in the median; added only on the axis it
+    is cut on.
 
     Sources (``kmi-sim-dev`` ground truth): a bbox is 12% wider and taller than its object in
-    the median (6% a side), the valid pixels of a polygon 7% (3.5% a side), measured on the
-    flat objects of the split; ``truncation`` 0.25 was chosen on the split (0.15-0.4 tried;
-    without it the median estimated/true front area of cut objects is 0.81). For tight masks
-    and a detector that boxes tightly, use :data:`NO_PRIORS`.
+    the median (6% a side; 3-4 px on boxes under 100 px, 20 px on boxes over 200 px: it grows
+    with the object). A polygon is its object's outline dilated by a thin ring of background
+    that grows more slowly: where the ring can be seen, 0.6 px on objects 20-35 px across,
+    1 px at 50-80 px, 2.5 px over 200 px; so its margin is 1% and 1 px a side (3.5% a side,
+    the earlier fraction, took 12 px off a 350 px person). ``truncation`` 0.2 was chosen on
+    the split (0.15-0.3 tried; without it the median estimated/true front area of cut
+    objects is 0.81). Chosen on the split, these priors score a little better there than on
+    data they were not chosen on: ``benchmarks/size_estimation.py --cross-validate`` chooses
+    them on each half and scores them on the other. For tight masks and a detector that
+    boxes tightly, use :data:`NO_PRIORS`.
     """
 
     bbox_margin: float = 0.06
-    polygon_margin: float = 0.035
-    truncation: float = 0.25
+    polygon_margin: float = 0.01
+    truncation: float = 0.2
+    bbox_margin_px: float = 0.0
+    polygon_margin_px: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("bbox_margin", "polygon_margin", "truncation"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise InvalidInput(f"{name} must lie in [0, 1], got {value}")
+        for name in ("bbox_margin_px", "polygon_margin_px"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= MAX_MARGIN_PX):
+                raise InvalidInput(f"{name} must lie in [0, {MAX_MARGIN_PX:g}], got {value}")
 
-    def margin(self, region: str) -> float:
-        return self.bbox_margin if region == "bbox" else self.polygon_margin
+    def margin(self, region: str) -> tuple[float, float]:
+        """The margin a side of a ``region``: (share of the object's extent, pixels)."""
+        if region == "bbox":
+            return self.bbox_margin, self.bbox_margin_px
+        return self.polygon_margin, self.polygon_margin_px
+
+    def object_share(self, region: str, size_px: int, sides: int) -> float:
+        """The share of a region's ``size_px`` that its object spans where it reaches
+        ``sides`` (0-2) of the region's edges on that axis (never under a half)."""
+        share, px = self.margin(region)
+        return max(0.5, 1.0 / (1.0 + share * sides) - px * sides / max(size_px, 1))
 
 
+MAX_MARGIN_PX = 50.0  # a margin prior in pixels beyond this is not a margin
 DEFAULT_PRIORS = CropPriors()
-NO_PRIORS = CropPriors(0.0, 0.0, 0.0)
+NO_PRIORS = CropPriors(0.0, 0.0, 0.0, 0.0, 0.0)
 _NO_MASK = np.zeros((1, 1), np.bool_)
 
 
@@ -275,6 +299,7 @@ _FLAG_NAMES = (
     (K.FLAG_TOO_FEW, "too_few_points"),
 )
 _REACH = (K.FLAG_REACH_LEFT, K.FLAG_REACH_RIGHT, K.FLAG_REACH_TOP, K.FLAG_REACH_BOTTOM)
+_TOUCH = (K.FLAG_TOUCH_LEFT, K.FLAG_TOUCH_RIGHT, K.FLAG_TOUCH_TOP, K.FLAG_TOUCH_BOTTOM)
 
 
 def explain_crop(
@@ -298,12 +323,16 @@ def _estimate(
     # there) or the frame's border (the object goes on beyond it)
     frame = (crop.x0 == 0, crop.x0 + w == k.width, crop.y0 == 0, crop.y0 + h == k.height)
     reached = [bool(bits & b) for b in _REACH]
+    touched = [bool(bits & b) for b in _TOUCH]
     margin = [r and not f for r, f in zip(reached, frame, strict=True)]
-    cut = [r and f for r, f in zip(reached, frame, strict=True)]
-    m = priors.margin(crop.region)
-    across = (1.0 + priors.truncation * (cut[0] + cut[1])) / (1.0 + m * (margin[0] + margin[1]))
-    along = (1.0 + priors.truncation * (cut[2] + cut[3])) / (1.0 + m * (margin[2] + margin[3]))
-    if m > 0 and any(margin):
+    cut = [t and f for t, f in zip(touched, frame, strict=True)]
+    across = (1.0 + priors.truncation * (cut[0] + cut[1])) * priors.object_share(
+        crop.region, w, margin[0] + margin[1]
+    )
+    along = (1.0 + priors.truncation * (cut[2] + cut[3])) * priors.object_share(
+        crop.region, h, margin[2] + margin[3]
+    )
+    if any(priors.margin(crop.region)) and any(margin):
         flags.append("region_margin_removed")
     if priors.truncation > 0 and any(cut):
         flags.append("extended_past_frame_border")

@@ -52,6 +52,7 @@ FAR_MIN_STEP_M = 0.03  # a ring pixel this much farther than its neighbourhood i
 FAR_NOISE_SIGMAS = 3.0  # ... or this many noise sigmas farther, whichever is more
 REACH_BAND = 0.02  # a bbox's edge band, as a share of its size, for "the object reaches it"
 REACH_SHARE = 0.5  # the object reaches an edge when it holds this share of its band
+CUT_SHARE = 0.2  # ... and goes on past the frame's border when it holds this share there
 EXTENT_PCT = 0.5  # percentile clipping of extents, each side
 ANGLE_STEP_DEG = 6.0  # coarse orientation search step, refined to a sixth of it
 ANGLE_SUBSAMPLE = 250  # points used to search the rectangle's orientation
@@ -69,6 +70,10 @@ FLAG_REACH_RIGHT = 32
 FLAG_REACH_TOP = 64
 FLAG_REACH_BOTTOM = 128
 FLAG_TOO_FEW = 256
+FLAG_TOUCH_LEFT = 512  # the object holds CUT_SHARE of the edge (for the frame's border)
+FLAG_TOUCH_RIGHT = 1024
+FLAG_TOUCH_TOP = 2048
+FLAG_TOUCH_BOTTOM = 4096
 
 Edges = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 
@@ -982,10 +987,13 @@ def reach(
                     if z_lo <= z[r, c] <= z_hi:
                         inside[side] += 1
     bits = (FLAG_REACH_LEFT, FLAG_REACH_RIGHT, FLAG_REACH_TOP, FLAG_REACH_BOTTOM)
+    touch = (FLAG_TOUCH_LEFT, FLAG_TOUCH_RIGHT, FLAG_TOUCH_TOP, FLAG_TOUCH_BOTTOM)
     out = 0
     for side in range(4):
         if total[side] >= 3 and inside[side] >= REACH_SHARE * total[side]:
             out |= bits[side]
+        if total[side] >= 3 and inside[side] >= CUT_SHARE * total[side]:
+            out |= touch[side]
     return out
 
 

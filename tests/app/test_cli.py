@@ -166,14 +166,21 @@ def test_estimate_one_crop_and_a_dataset(jsonl_dataset: Path, tmp_path: Path) ->
 
 def test_estimate_priors_are_options(jsonl_dataset: Path) -> None:
     crop = str(jsonl_dataset / "depth" / "2.png")  # a tight mask: the door reaches its outline
-    tight = ["--polygon-margin", "0", "--truncation", "0", "--json"]
+    no_px = ["--polygon-margin-px", "0", "--json"]
+    tight = ["--polygon-margin", "0", "--truncation", "0", *no_px]
     raw = json.loads(runner.invoke(app, ["estimate", crop, *tight]).output)
     padded = json.loads(
-        runner.invoke(app, ["estimate", crop, "--polygon-margin", "0.1", "--json"]).output
+        runner.invoke(app, ["estimate", crop, "--polygon-margin", "0.1", *no_px]).output
     )
     assert "region_margin_removed" in padded["flags"]
     assert "region_margin_removed" not in raw["flags"]
     assert padded["front_area_m2"] == pytest.approx(raw["front_area_m2"] / 1.2**2, rel=1e-3)
+    # a margin in pixels comes off the region's pixels on both sides of both axes
+    ring = ["--polygon-margin", "0", "--polygon-margin-px", "3", "--json"]
+    ringed = json.loads(runner.invoke(app, ["estimate", crop, *ring]).output)
+    w, h = raw["width_px"], raw["height_px"]
+    share = (1 - 6 / w) * (1 - 6 / h)
+    assert ringed["front_area_m2"] == pytest.approx(raw["front_area_m2"] * share, rel=1e-3)
     res = runner.invoke(app, ["estimate", crop, "--bbox-margin", "2"])
     assert res.exit_code == 2 and "bbox_margin" in res.output
 

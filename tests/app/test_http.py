@@ -103,12 +103,20 @@ def test_detection_multipart_is_validated_and_explained(client: httpx.Client) ->
 
 def test_detection_region_margin_is_per_request(client: httpx.Client) -> None:
     depth, spec = _box_detection()  # a tight mask: the mug reaches its outline everywhere
-    tight = _post(client, depth, {**spec, "region_margin": 0}).json()["estimate"]
-    padded = _post(client, depth, {**spec, "region_margin": 0.1}).json()["estimate"]
+    no_px = {**spec, "region_margin_px": 0}
+    tight = _post(client, depth, {**no_px, "region_margin": 0}).json()["estimate"]
+    padded = _post(client, depth, {**no_px, "region_margin": 0.1}).json()["estimate"]
     assert "region_margin_removed" in padded["flags"]
     assert "region_margin_removed" not in tight["flags"]
     assert padded["front_area_m2"] == pytest.approx(tight["front_area_m2"] / 1.2**2, rel=1e-3)
+    ringed = _post(client, depth, {**spec, "region_margin": 0, "region_margin_px": 2}).json()
+    w, h = tight["width_px"], tight["height_px"]
+    share = (1 - 4 / w) * (1 - 4 / h)
+    assert ringed["estimate"]["front_area_m2"] == pytest.approx(
+        tight["front_area_m2"] * share, rel=1e-3
+    )
     _problem(_post(client, depth, {**spec, "region_margin": 1.5}), 422, "region_margin")
+    _problem(_post(client, depth, {**spec, "region_margin_px": 500}), 422, "region_margin_px")
 
 
 def test_detection_json_form(client: httpx.Client) -> None:

@@ -191,7 +191,7 @@ def test_an_object_separated_from_its_wall_keeps_its_extents() -> None:
 def test_an_object_cut_by_the_frame_border_is_extended() -> None:
     depth, xyxy = render_box(0.8, 0.5, 0.3, 2.0, center_px=(40.0, 240.0))  # cut at x = 0
     assert xyxy[0] == 0
-    cut = CropPriors(bbox_margin=0.0, polygon_margin=0.0, truncation=0.25)
+    cut = CropPriors(0.0, 0.0, truncation=0.25, bbox_margin_px=0.0, polygon_margin_px=0.0)
     est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, priors=cut)
     raw = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, priors=NO_PRIORS)
     assert "touches_frame_border" in est.flags and "extended_past_frame_border" in est.flags
@@ -199,6 +199,57 @@ def test_an_object_cut_by_the_frame_border_is_extended() -> None:
     assert raw.dims_m[0] == pytest.approx(0.8 * 0.68, rel=0.06)  # 32 of its 80 cm are cut off
     assert est.dims_m[0] == pytest.approx(raw.dims_m[0] * 1.25, rel=1e-9)
     assert est.dims_m[1] == raw.dims_m[1] == pytest.approx(0.5, rel=0.05)
+
+
+def test_a_see_through_object_cut_by_the_frame_border_is_extended() -> None:
+    # a table 2 m away seen against a wall 3.5 m away, cut by the frame's left border: at the
+    # border only its top (18 of 60 rows) reads, too little to say the object reaches a
+    # region's edge but enough to say it goes on past the frame
+    h, w = 60, 80
+    z = np.full((h, w), 3.5)
+    z[:18, :] = 2.0  # the top, running on past the frame border
+    z[18:, 60:66] = 2.0  # the one leg in view
+    depth = _noisy(z, 0.002)
+    xyxy = (0, 200, w, 200 + h)
+    cut = CropPriors(0.0, 0.0, truncation=0.25, bbox_margin_px=0.0, polygon_margin_px=0.0)
+    est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox", priors=cut)
+    raw = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="bbox", priors=NO_PRIORS)
+    assert "extended_past_frame_border" in est.flags
+    assert raw.dims_m[0] == pytest.approx(w * 2.0 / KMI_ASTRA.fx, rel=0.05)
+    assert est.dims_m[0] == pytest.approx(raw.dims_m[0] * 1.25, rel=1e-9)
+    assert est.dims_m[1] == raw.dims_m[1]  # not cut vertically
+
+
+def test_a_polygon_margin_is_a_ring_of_pixels() -> None:
+    # a sign flush with its wall 3 m away, its outline dilated by 2 px: the ring reads the
+    # sign's depth, and 2 px come off each side whatever the sign's size
+    fx = KMI_ASTRA.fx
+    for width_m in (0.2, 0.8):
+        w, h = round(width_m * fx / 3.0) + 4, round(0.1 * fx / 3.0) + 4
+        depth = _noisy(np.full((h, w), 3.0), 0.003)
+        xyxy = _centred_xyxy(h, w)
+        ring = CropPriors(0.0, 0.0, 0.0, bbox_margin_px=0.0, polygon_margin_px=2.0)
+        est = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon", priors=ring)
+        raw = estimate_size(depth, 1000.0, KMI_ASTRA, xyxy, region="polygon", priors=NO_PRIORS)
+        assert "region_margin_removed" in est.flags
+        assert est.dims_m[0] == pytest.approx(width_m, rel=0.05)
+        assert est.dims_m[1] == pytest.approx(0.1, rel=0.06)
+        assert est.dims_m[0] == pytest.approx(raw.dims_m[0] * (w - 4) / w, rel=1e-9)
+
+
+def test_margin_priors_are_checked() -> None:
+    with pytest.raises(InvalidInput, match="polygon_margin_px"):
+        CropPriors(polygon_margin_px=-1.0)
+    with pytest.raises(InvalidInput, match="bbox_margin_px"):
+        CropPriors(bbox_margin_px=1e3)
+
+
+@given(st.integers(1, 2000), st.floats(0.0, 0.3), st.floats(0.0, 10.0))
+def test_the_object_share_shrinks_with_the_sides_reached(size: int, m: float, px: float) -> None:
+    p = CropPriors(polygon_margin=m, polygon_margin_px=px)
+    shares = [p.object_share("polygon", size, k) for k in (0, 1, 2)]
+    assert shares[0] == 1.0
+    assert 1.0 >= shares[1] >= shares[2] >= 0.5
 
 
 def test_the_wall_in_a_polygon_outline_is_not_the_object() -> None:
