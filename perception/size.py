@@ -22,8 +22,8 @@ crop's valid pixels, sampled evenly):
    depth cannot tell where it ends, so the region's typical margin is taken off; where it
    reaches the frame border, it is cut off, and its extent there is extended.
 
-The cost is O(N) in the sampled points, so it hardly grows with the crop: about 0.15 ms for a
-crop of a few hundred pixels and 0.8 ms for 480x480, on one core
+The cost is O(N) in the sampled points, so it hardly grows with the crop: about 0.1 ms for a
+crop of a few hundred pixels and 0.75 ms for 480x480, on one core
 (``benchmarks/size_estimation.py``).
 """
 

@@ -56,6 +56,8 @@ CUT_SHARE = 0.2  # ... and goes on past the frame's border when it holds this sh
 EXTENT_PCT = 0.5  # percentile clipping of extents, each side
 ANGLE_STEP_DEG = 6.0  # coarse orientation search step, refined to a sixth of it
 ANGLE_SUBSAMPLE = 250  # points used to search the rectangle's orientation
+SELECT_HIST_MIN = 512  # order statistics of this many values or more go through a histogram
+SELECT_HIST_BINS = 1024  # ... of this many bins (8 KB of counts: they stay in cache)
 
 # Width of the central (100 - 2 EXTENT_PCT)% of a unit Gaussian: noise's share of a span.
 GAUSS_SPAN = 2.0 * NormalDist().inv_cdf(1.0 - EXTENT_PCT / 100.0)
@@ -80,6 +82,7 @@ Edges = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[n
 _COS_SUPPORT = math.cos(math.radians(SUPPORT_MAX_TILT_DEG))
 _NO_EDGES: Edges = (np.zeros(1, np.int64),) * 4  # a bbox's edges are its sides
 _COS_BACKING = math.cos(math.radians(BACKING_MAX_TILT_DEG))
+_SCRAMBLE = 7919  # a prime stride: i * stride mod n visits every index once when n % it != 0
 
 
 # --- small statistics -----------------------------------------------------------------------
@@ -112,8 +115,38 @@ def _select(a: NDArray[np.float64], k: int) -> float:
 
 @njit(cache=True)
 def order_stat(x: NDArray[np.float64], k: int) -> float:
-    """The ``k``-th smallest value of the 1-D ``x`` (``x`` untouched)."""
-    return _select(x.copy(), k)
+    """The ``k``-th smallest value of the 1-D ``x`` (``x`` untouched).
+
+    Quickselect's comparisons are unpredictable branches; on more than a few hundred values
+    a histogram finds the bin that holds rank ``k`` first (its bins are monotone in the
+    value, so the rank within the bin follows from the counts below it), and quickselect
+    runs on that bin's values alone: the same value, in about half the time.
+    """
+    n = x.shape[0]
+    if n < SELECT_HIST_MIN:
+        return _select(x.copy(), k)
+    lo = hi = x[0]
+    for v in x:
+        lo = min(lo, v)
+        hi = max(hi, v)
+    if lo == hi:
+        return lo
+    scale = SELECT_HIST_BINS / (hi - lo)
+    counts = np.zeros(SELECT_HIST_BINS + 1, np.int64)  # the top value falls in the extra bin
+    for v in x:
+        counts[int((v - lo) * scale)] += 1
+    below = 0
+    b = 0
+    while below + counts[b] <= k:
+        below += counts[b]
+        b += 1
+    members = np.empty(counts[b])
+    j = 0
+    for v in x:
+        if int((v - lo) * scale) == b:
+            members[j] = v
+            j += 1
+    return _select(members, k - below)
 
 
 @njit(cache=True)
@@ -127,7 +160,9 @@ def robust_range(x: NDArray[np.float64]) -> tuple[float, float]:
     """The EXTENT_PCT and 100 - EXTENT_PCT order statistics of the 1-D ``x``.
 
     ``k`` is small (0.5% of the points), so one pass keeps the ``k + 1`` smallest and
-    largest values in two short sorted buffers instead of partitioning twice.
+    largest values in two short sorted buffers instead of partitioning twice. The pass visits
+    the values in a scrambled order: points in raster order rise or fall steadily along the
+    image, and in that order nearly every value would enter a buffer.
     """
     n = x.shape[0]
     k = min(n - 1, int(EXTENT_PCT / 100.0 * n))
@@ -135,7 +170,13 @@ def robust_range(x: NDArray[np.float64]) -> tuple[float, float]:
         return order_stat(x, k), order_stat(x, n - 1 - k)
     small = np.full(k + 1, np.inf)  # ascending
     large = np.full(k + 1, -np.inf)  # descending
-    for v in x:
+    stride = _SCRAMBLE % n if n % _SCRAMBLE else 1
+    j = 0
+    for _ in range(n):
+        v = x[j]
+        j += stride
+        if j >= n:
+            j -= n
         if v < small[k]:
             i = k
             while i > 0 and small[i - 1] > v:
@@ -630,6 +671,9 @@ def far_ring(
     thr = max(FAR_MIN_STEP_M, FAR_NOISE_SIGMAS * sigma)
     r_ = FAR_WINDOW_PX
     far = np.zeros(rows.shape[0], np.bool_)
+    # the window's minimum is the minimum over its columns of each column's minimum over the
+    # window's rows; neighbouring ring pixels share columns, so those are computed once
+    col_min = np.full((h, w), np.nan)
     for i in range(rows.shape[0]):
         r, c = rows[i], cols[i]
         ring = (
@@ -640,11 +684,18 @@ def far_ring(
         )
         if not ring:
             continue
+        r_lo, r_hi = max(0, r - r_), min(h, r + r_ + 1)
         local = np.inf
-        for rr in range(max(0, r - r_), min(h, r + r_ + 1)):
-            for cc in range(max(0, c - r_), min(w, c + r_ + 1)):
-                if valid[rr, cc] and z[rr, cc] < local:
-                    local = z[rr, cc]
+        for cc in range(max(0, c - r_), min(w, c + r_ + 1)):
+            m = col_min[r, cc]
+            if m != m:  # not yet computed
+                m = np.inf
+                for rr in range(r_lo, r_hi):
+                    if valid[rr, cc] and z[rr, cc] < m:
+                        m = z[rr, cc]
+                col_min[r, cc] = m
+            if m < local:
+                local = m
         far[i] = z[r, c] - local > thr
     return far
 

@@ -32,6 +32,34 @@ def test_robust_range_on_many_ties_and_long_inputs() -> None:
     assert K.robust_range(x) == (np.sort(x)[j], np.sort(x)[-1 - j])
 
 
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(K.SELECT_HIST_MIN, 6000),
+    st.integers(0, 2**16),
+    st.sampled_from(["normal", "quantised", "sorted", "outliers", "constant"]),
+    st.floats(0.0, 1.0),
+)
+def test_long_order_statistics_match_a_sort(n: int, seed: int, kind: str, q: float) -> None:
+    # the histogram path: ties (depth is quantised), points in raster order (sorted runs),
+    # a few far outliers that crowd the rest into one bin, all values equal
+    rng = np.random.default_rng(seed)
+    x = rng.normal(3.0, 0.2, n)
+    if kind == "quantised":
+        x = np.round(x, 3)
+    elif kind == "sorted":
+        x = np.sort(x)
+    elif kind == "outliers":
+        x[: max(1, n // 100)] = 1e3
+    elif kind == "constant":
+        x[:] = 2.5
+    k = int(q * (n - 1))
+    before = x.copy()
+    assert K.order_stat(x, k) == np.sort(x)[k]
+    assert np.array_equal(x, before)
+    j = min(n - 1, int(K.EXTENT_PCT / 100.0 * n))
+    assert K.robust_range(x) == (np.sort(x)[j], np.sort(x)[n - 1 - j])
+
+
 @settings(max_examples=60, deadline=None)
 @given(hnp.arrays(np.float64, (3, 3), elements=st.floats(-10, 10)))
 def test_symmetric_eigen_decomposition_matches_lapack(a: np.ndarray) -> None:
@@ -96,3 +124,23 @@ def test_spans_uses_the_2_to_98_percent_range() -> None:
     assert K._int_span(rows, 100) == pytest.approx(96, abs=2)
     assert K._spans(rows, rows, 100, 100)
     assert not K._spans(rows // 2, rows, 100, 100)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(3, 40), st.integers(3, 40), st.integers(0, 2**16))
+def test_far_ring_matches_a_brute_force_window(h: int, w: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    z = rng.choice([2.0, 2.01, 3.5], size=(h, w)) + rng.normal(0, 0.002, (h, w))
+    valid = rng.random((h, w)) > 0.2
+    rows, cols = np.nonzero(valid)
+    edges = K.outline(valid)
+    sigma = 0.002
+    far = K.far_ring(z, valid, rows.astype(np.int64), cols.astype(np.int64), sigma, edges)
+    first, last, top, bottom = edges
+    thr = max(K.FAR_MIN_STEP_M, K.FAR_NOISE_SIGMAS * sigma)
+    r_ = K.FAR_WINDOW_PX
+    near = np.where(valid, z, np.inf)
+    for i, (r, c) in enumerate(zip(rows, cols, strict=True)):
+        ring = min(c - first[r], last[r] - c, r - top[c], bottom[c] - r) < K.OUTLINE_RING_PX
+        window = near[max(0, r - r_) : r + r_ + 1, max(0, c - r_) : c + r_ + 1]
+        assert far[i] == (ring and z[r, c] - window.min() > thr)
