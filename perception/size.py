@@ -319,8 +319,9 @@ def _estimate(
         crop.z, crop.valid, crop.x0, crop.y0, k.fx, k.fy, k.cx, k.cy, crop.region == "bbox"
     )
     flags = list(crop.flags) + [name for bit, name in _FLAG_NAMES if bits & bit]
-    # which edges of the region the object reaches: the region's own (its margin shows
-    # there) or the frame's border (the object goes on beyond it)
+    # which edges of the region the object reaches: the region's own, where it holds half
+    # of the edge (the region's margin shows there), or the frame's border, where a fifth
+    # says it goes on beyond (a desk's top and one leg at the border)
     frame = (crop.x0 == 0, crop.x0 + w == k.width, crop.y0 == 0, crop.y0 + h == k.height)
     reached = [bool(bits & b) for b in _REACH]
     touched = [bool(bits & b) for b in _TOUCH]
