@@ -672,8 +672,10 @@ def far_ring(
     r_ = FAR_WINDOW_PX
     far = np.zeros(rows.shape[0], np.bool_)
     # the window's minimum is the minimum over its columns of each column's minimum over the
-    # window's rows; neighbouring ring pixels share columns, so those are computed once
-    col_min = np.full((h, w), np.nan)
+    # window's rows; neighbouring ring pixels share columns, so those are computed once per
+    # row (sample pixels come in raster order: ``stamp`` says which row a column's is for)
+    col_min = np.empty(w)
+    stamp = np.full(w, -1, np.int64)
     for i in range(rows.shape[0]):
         r, c = rows[i], cols[i]
         ring = (
@@ -687,13 +689,14 @@ def far_ring(
         r_lo, r_hi = max(0, r - r_), min(h, r + r_ + 1)
         local = np.inf
         for cc in range(max(0, c - r_), min(w, c + r_ + 1)):
-            m = col_min[r, cc]
-            if m != m:  # not yet computed
+            if stamp[cc] == r:
+                m = col_min[cc]
+            else:
                 m = np.inf
                 for rr in range(r_lo, r_hi):
                     if valid[rr, cc] and z[rr, cc] < m:
                         m = z[rr, cc]
-                col_min[r, cc] = m
+                col_min[cc], stamp[cc] = m, r
             if m < local:
                 local = m
         far[i] = z[r, c] - local > thr
