@@ -18,9 +18,11 @@ crop's valid pixels, sampled evenly):
 4. Extents: height from robust percentiles along the up direction (the support's normal, or
    the camera's vertical); width and depth from the minimum-area rectangle of the points
    seen from above, with the depth noise deconvolved from spans along the view.
-5. Priors about the region (:class:`CropPriors`): where the object reaches the region's edge,
-   depth cannot tell where it ends, so the region's typical margin is taken off; where it
-   reaches the frame border, it is cut off, and its extent there is extended.
+5. Priors about the region (:class:`CropPriors`): where the object reaches the region's edge
+   (holds half of it), depth cannot tell where it ends, so the region's typical margin is
+   taken off (a share of the object's extent and a few pixels); where it touches the frame
+   border (holds a fifth of that edge: a see-through desk cut by the border does), it is cut
+   off, and its extent there is extended.
 
 The cost is O(N) in the sampled points, so it hardly grows with the crop: about 0.1 ms for a
 crop of a few hundred pixels and 0.75 ms for 480x480, on one core
@@ -263,6 +265,8 @@ def fit_box(
     pts = np.ascontiguousarray(pts, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 3:
         raise InvalidInput("fit_box needs (N, 3) points, N >= 3")
+    if not np.isfinite(pts).all():
+        raise InvalidInput("fit_box needs finite points (no NaN or infinity)")
     u = np.array([0.0, -1.0, 0.0]) if up is None else np.asarray(up, dtype=np.float64)
     axes, extents, centre = K.fit_box(pts, u / np.linalg.norm(u), float(sigma), float(pixel_m))
     return BoxFit(axes, (float(extents[0]), float(extents[1]), float(extents[2])), centre)

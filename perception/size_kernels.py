@@ -126,9 +126,13 @@ def order_stat(x: NDArray[np.float64], k: int) -> float:
     if n < SELECT_HIST_MIN:
         return _select(x.copy(), k)
     lo = hi = x[0]
+    nan = False
     for v in x:
         lo = min(lo, v)
         hi = max(hi, v)
+        nan |= v != v
+    if nan or not math.isfinite(hi - lo):
+        return _select(x.copy(), k)  # no bin for a NaN or an infinite value
     if lo == hi:
         return lo
     scale = SELECT_HIST_BINS / (hi - lo)

@@ -141,6 +141,8 @@ def test_bad_inputs_raise_precise_errors() -> None:
         CropPriors(bbox_margin=-0.1)
     with pytest.raises(InvalidInput, match=r"\(N, 3\)"):
         fit_box(np.zeros((2, 3)))
+    with pytest.raises(InvalidInput, match="finite"):
+        fit_box(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, np.nan], [0.0, 1.0, 1.0]]))
 
 
 def test_a_see_through_object_is_not_mistaken_for_the_wall_behind() -> None:

@@ -36,7 +36,7 @@ def test_robust_range_on_many_ties_and_long_inputs() -> None:
 @given(
     st.integers(K.SELECT_HIST_MIN, 6000),
     st.integers(0, 2**16),
-    st.sampled_from(["normal", "quantised", "sorted", "outliers", "constant"]),
+    st.sampled_from(["normal", "quantised", "sorted", "outliers", "constant", "infinite"]),
     st.floats(0.0, 1.0),
 )
 def test_long_order_statistics_match_a_sort(n: int, seed: int, kind: str, q: float) -> None:
@@ -52,6 +52,8 @@ def test_long_order_statistics_match_a_sort(n: int, seed: int, kind: str, q: flo
         x[: max(1, n // 100)] = 1e3
     elif kind == "constant":
         x[:] = 2.5
+    elif kind == "infinite":
+        x[::50] = np.inf
     k = int(q * (n - 1))
     before = x.copy()
     assert K.order_stat(x, k) == np.sort(x)[k]
